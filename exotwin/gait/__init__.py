@@ -1,0 +1,18 @@
+"""What the person plans: speed schedules, subjects, gait templates and the planner."""
+
+from exotwin.gait.planner import PLAN_JOINTS, TASKS, GaitPlan, GaitPlanner, Terrain, cadence_spm, stance_fraction
+from exotwin.gait.schedule import SpeedSchedule
+from exotwin.gait.subject import Subject, sample_subject
+
+__all__ = [
+    "PLAN_JOINTS",
+    "TASKS",
+    "GaitPlan",
+    "GaitPlanner",
+    "SpeedSchedule",
+    "Subject",
+    "Terrain",
+    "cadence_spm",
+    "sample_subject",
+    "stance_fraction",
+]

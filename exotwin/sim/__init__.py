@@ -1,0 +1,17 @@
+"""The MuJoCo twin (the only package, with exotwin.dynamics, that imports mujoco)."""
+
+from exotwin.sim.scene import CouplingParams, build_scene, compile_scene
+from exotwin.sim.sensors import EncoderModel, ImuModel, SensorConfig
+from exotwin.sim.twin import Twin, TwinConfig, TwinSample
+
+__all__ = [
+    "CouplingParams",
+    "EncoderModel",
+    "ImuModel",
+    "SensorConfig",
+    "Twin",
+    "TwinConfig",
+    "TwinSample",
+    "build_scene",
+    "compile_scene",
+]

@@ -1,0 +1,230 @@
+"""Typed records at every boundary: observations, commands, and the paper's 20 features.
+
+Conventions (all SI, radians inside):
+
+* IMU frames: each IMU reports in its own frame (the MJCF site frame). With the person
+  standing, x points forward (anterior), y to the left and z up along the segment.
+  Accelerometers report specific force (m/s^2): at rest with z up they read +9.81 on z.
+* Motor angles: hip flexion is positive for both legs; 0 is the thigh hanging along the
+  trunk. Torques are at the actuator output, flexion positive.
+
+The paper's feature vector (Sec. IV-A: 18 IMU channels + 2 motor angles) has the fixed order
+`FEATURE_NAMES`; `Observation.features()` and `features_from_arrays()` are the only places that
+build it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from exotwin.errors import ConfigError
+
+__all__ = [
+    "FEATURE_NAMES",
+    "IMU_NAMES",
+    "MOTOR_NAMES",
+    "N_FEATURES",
+    "ImuReading",
+    "MotorReading",
+    "Observation",
+    "TorqueCommand",
+    "features_from_arrays",
+]
+
+IMU_NAMES: tuple[str, str, str] = ("thigh_left", "thigh_right", "torso")
+MOTOR_NAMES: tuple[str, str] = ("hip_left", "hip_right")
+
+FEATURE_NAMES: tuple[str, ...] = tuple(
+    [
+        f"{imu}_{kind}_{axis}_{unit}"
+        for imu in IMU_NAMES
+        for kind, unit in (("accel", "m_s2"), ("gyro", "rad_s"))
+        for axis in "xyz"
+    ]
+    + [f"{motor}_angle_rad" for motor in MOTOR_NAMES]
+)
+"""Order of the 20 features: for each IMU (thigh_left, thigh_right, torso) accel x,y,z (m/s^2)
+then gyro x,y,z (rad/s); then hip_left and hip_right motor angle (rad)."""
+
+N_FEATURES = len(FEATURE_NAMES)
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def _vec3(name: str, value: Sequence[float]) -> tuple[float, float, float]:
+    try:
+        x, y, z = (float(v) for v in value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{name} must be 3 numbers (x, y, z), got {value!r}") from exc
+    return (x, y, z)
+
+
+@dataclass(frozen=True, slots=True)
+class ImuReading:
+    """One IMU sample in the IMU's own frame.
+
+    Attributes:
+        accel_imu_m_s2: specific force (x, y, z), m/s^2; +9.81 on the up axis at rest.
+        gyro_imu_rad_s: angular rate (x, y, z), rad/s.
+    """
+
+    accel_imu_m_s2: tuple[float, float, float]
+    gyro_imu_rad_s: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "accel_imu_m_s2", _vec3("accel_imu_m_s2", self.accel_imu_m_s2))
+        object.__setattr__(self, "gyro_imu_rad_s", _vec3("gyro_imu_rad_s", self.gyro_imu_rad_s))
+
+
+@dataclass(frozen=True, slots=True)
+class MotorReading:
+    """One actuator sample at the output side.
+
+    Attributes:
+        angle_rad: joint angle, flexion positive, rad.
+        velocity_rad_s: joint velocity, rad/s.
+        torque_nm: measured output torque, N·m.
+        temperature_c: winding or driver temperature, deg C, if the drive reports it.
+        fault_code: drive error code (0: none), as the drive reports it.
+    """
+
+    angle_rad: float
+    velocity_rad_s: float
+    torque_nm: float
+    temperature_c: float | None = None
+    fault_code: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("angle_rad", "velocity_rad_s", "torque_nm"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
+                raise ConfigError(f"MotorReading.{name} must be a number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.temperature_c is not None:
+            object.__setattr__(self, "temperature_c", float(self.temperature_c))
+        object.__setattr__(self, "fault_code", int(self.fault_code))
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """Everything the controller sees at one tick (the same record on every backend).
+
+    Finite values are not enforced here: a hardware backend may report NaN for a dropped
+    sensor, and the controller's safety layer decides what to do about it.
+
+    Attributes:
+        time_s: sample time, s (simulation time from 0, or the backend's monotonic clock).
+        thigh_left, thigh_right, torso: the three IMUs (MPU-9250 on the device).
+        hip_left, hip_right: the two AK80-9 actuators.
+    """
+
+    time_s: float
+    thigh_left: ImuReading
+    thigh_right: ImuReading
+    torso: ImuReading
+    hip_left: MotorReading
+    hip_right: MotorReading
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "time_s", float(self.time_s))
+        for name in IMU_NAMES:
+            if not isinstance(getattr(self, name), ImuReading):
+                raise ConfigError(f"Observation.{name} must be an ImuReading, got {type(getattr(self, name)).__name__}")
+        for name in MOTOR_NAMES:
+            if not isinstance(getattr(self, name), MotorReading):
+                raise ConfigError(f"Observation.{name} must be a MotorReading, got {type(getattr(self, name)).__name__}")
+
+    def features(self) -> FloatArray:
+        """The paper's 20-feature vector in `FEATURE_NAMES` order, shape (20,)."""
+        out = np.empty(N_FEATURES)
+        for i, name in enumerate(IMU_NAMES):
+            imu: ImuReading = getattr(self, name)
+            out[6 * i : 6 * i + 3] = imu.accel_imu_m_s2
+            out[6 * i + 3 : 6 * i + 6] = imu.gyro_imu_rad_s
+        out[18] = self.hip_left.angle_rad
+        out[19] = self.hip_right.angle_rad
+        return out
+
+    @classmethod
+    def from_features(
+        cls,
+        time_s: float,
+        features: Sequence[float] | FloatArray,
+        velocity_rad_s: Sequence[float] = (0.0, 0.0),
+        torque_nm: Sequence[float] = (0.0, 0.0),
+    ) -> Observation:
+        """Inverse of `features()`; motor velocities and torques come separately (left, right)."""
+        f = np.asarray(features, dtype=float)
+        if f.shape != (N_FEATURES,):
+            raise ConfigError(f"features must have shape ({N_FEATURES},) in FEATURE_NAMES order, got {f.shape}")
+        imus = [ImuReading(tuple(f[6 * i : 6 * i + 3]), tuple(f[6 * i + 3 : 6 * i + 6])) for i in range(3)]  # type: ignore[arg-type]
+        return cls(
+            time_s=time_s,
+            thigh_left=imus[0],
+            thigh_right=imus[1],
+            torso=imus[2],
+            hip_left=MotorReading(float(f[18]), float(velocity_rad_s[0]), float(torque_nm[0])),
+            hip_right=MotorReading(float(f[19]), float(velocity_rad_s[1]), float(torque_nm[1])),
+        )
+
+
+def features_from_arrays(
+    accel_imu_m_s2: FloatArray, gyro_imu_rad_s: FloatArray, motor_angle_rad: FloatArray
+) -> FloatArray:
+    """Build the (N, 20) feature matrix from per-IMU arrays.
+
+    Args:
+        accel_imu_m_s2: (N, 3, 3) specific force, IMUs in `IMU_NAMES` order, axes x, y, z.
+        gyro_imu_rad_s: (N, 3, 3) angular rate, same layout.
+        motor_angle_rad: (N, 2) hip_left, hip_right angle.
+
+    Returns:
+        (N, 20) array in `FEATURE_NAMES` order.
+    """
+    a = np.asarray(accel_imu_m_s2, dtype=float)
+    g = np.asarray(gyro_imu_rad_s, dtype=float)
+    q = np.asarray(motor_angle_rad, dtype=float)
+    n = a.shape[0]
+    if a.shape != (n, 3, 3) or g.shape != (n, 3, 3) or q.shape != (n, 2):
+        raise ConfigError(
+            f"expected accel (N,3,3), gyro (N,3,3), angles (N,2); got {a.shape}, {g.shape}, {q.shape}"
+        )
+    imu = np.concatenate([a, g], axis=2).reshape(n, 18)  # per IMU: accel xyz, gyro xyz
+    return np.concatenate([imu, q], axis=1)
+
+
+@dataclass(frozen=True, slots=True)
+class TorqueCommand:
+    """Output torque to apply at each hip until the next command, N·m (flexion positive).
+
+    Raises:
+        ConfigError: a torque is not a finite number.
+    """
+
+    left_nm: float = 0.0
+    right_nm: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("left_nm", "right_nm"):
+            value = getattr(self, name)
+            try:
+                value = float(value)
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f"TorqueCommand.{name} must be a number in N·m, got {value!r}") from exc
+            if not math.isfinite(value):
+                raise ConfigError(f"TorqueCommand.{name} must be finite, got {value}; send 0.0 to stop")
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def zero(cls) -> TorqueCommand:
+        """Zero torque on both motors."""
+        return cls(0.0, 0.0)
+
+    def as_array(self) -> FloatArray:
+        """(left, right) as a (2,) array, N·m."""
+        return np.array([self.left_nm, self.right_nm])
