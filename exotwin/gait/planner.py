@@ -14,8 +14,10 @@ blocks without seams). Its parts:
   and a smooth stride-to-stride amplitude variation. Inclines add the slope angle to hip flexion
   at heel strike (fading to 0 at push-off).
 * pelvis: vertical bounce at twice the stride frequency, forward lean with speed and slope.
-* ground reaction force per foot (stance only, body-weight scaled double hump), applied to the
-  foot in the twin because the twin has no foot-ground contact (see docs/model-card.md).
+* vertical ground reaction force per foot (stance only, body-weight scaled double hump) and
+  the stance progress that moves the centre of pressure from heel to toe; the twin applies it
+  at the centre of pressure, pointing at the body's centre of mass, because the twin has no
+  foot-ground contact (see docs/model-card.md).
 
 Derivatives (qd, qdd) are central finite differences of the plan with h = 1e-4 s, exact to
 O(h^2) for this smooth plan, and identical wherever the grid starts.
@@ -143,7 +145,9 @@ class GaitPlan:
         qd: (N, 9) their rates.
         qdd: (N, 9) their second derivatives.
         phase: (N, 2) gait phase in [0, 1) of the left and right leg (heel strike = 0).
-        grf_world_n: (N, 2, 2) ground reaction force on the left and right foot, (x, z), N.
+        grf_vertical_n: (N, 2) vertical ground reaction force on the left and right foot, N.
+        stance_progress: (N, 2) 0 at heel strike to 1 at toe-off (the centre of pressure
+            rolls from heel to toe); 0.5 when standing.
         speed_m_s: (N,) treadmill speed.
     """
 
@@ -152,7 +156,8 @@ class GaitPlan:
     qd: FloatArray
     qdd: FloatArray
     phase: FloatArray
-    grf_world_n: FloatArray
+    grf_vertical_n: FloatArray
+    stance_progress: FloatArray
     speed_m_s: FloatArray
 
 
@@ -281,7 +286,8 @@ class GaitPlanner:
         return s, c / 8.0
 
     def positions(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Planned coordinates (N, 9), phase (N, 2) and GRF (N, 2, 2) at times `t` (N,)."""
+        """Planned coordinates (N, 9), phase (N, 2) and ground contact (N, 2, 2) at times `t`
+        (N,): per foot, (vertical force N, stance progress)."""
         t = np.asarray(t, dtype=float)
         n = t.shape[0]
         q = np.zeros((n, len(PLAN_JOINTS)))
@@ -295,14 +301,16 @@ class GaitPlanner:
             q[:, 4] = q[:, 7] = np.pi / 2 * (1.0 - s) + _STAND_KNEE_RAD * s
             q[:, 1] = -(0.245 / 0.530) * leg * (1.0 - s)  # hip drops by the thigh length
             q[:, 2] = 0.15 * (1.0 - s) + 0.35 * np.sin(np.pi * s) ** 2 * (s < 1.0)
-            grf[:, :, 1] = (0.5 * weight_n * (0.3 + 0.7 * s))[:, None]
+            grf[:, :, 0] = (0.5 * weight_n * (0.3 + 0.7 * s))[:, None]
+            grf[:, :, 1] = 0.5
             return q, np.stack([cyc, cyc], axis=1), grf
         if self.task == "stand":
             sway = 0.01 * np.sin(2 * np.pi * 0.2 * t)
             q[:, 3] = q[:, 6] = _STAND_HIP_RAD + sway
             q[:, 4] = q[:, 7] = _STAND_KNEE_RAD
             q[:, 2] = 0.03 - sway
-            grf[:, :, 1] = 0.5 * weight_n
+            grf[:, :, 0] = 0.5 * weight_n
+            grf[:, :, 1] = 0.5
             return q, np.zeros((n, 2)), grf
         phi_r = self.phi(t)
         phi_l = phi_r + 0.5
@@ -329,12 +337,10 @@ class GaitPlanner:
             stance = psi < toe
             if self.task == "run":
                 fz = 2.4 * np.sin(np.pi * sigma)
-                fx = -0.3 * np.sin(2 * np.pi * sigma)
             else:
                 fz = 1.05 * np.sin(np.pi * sigma) + 0.25 * np.sin(3 * np.pi * sigma)
-                fx = -0.18 * np.sin(2 * np.pi * sigma)
-            grf[:, k, 0] = weight_n * a * np.where(stance, fx, 0.0)
-            grf[:, k, 1] = weight_n * (a * np.where(stance, fz, 0.0) + (1.0 - a) * 0.5)
+            grf[:, k, 0] = weight_n * (a * np.where(stance, fz, 0.0) + (1.0 - a) * 0.5)
+            grf[:, k, 1] = a * sigma + (1.0 - a) * 0.5
         return q, np.stack([np.mod(phi_l, 1.0), np.mod(phi_r, 1.0)], axis=1), grf
 
     def evaluate(self, t: FloatArray) -> GaitPlan:
@@ -349,4 +355,4 @@ class GaitPlanner:
         qd = (qp - qm) / (hm + _H)
         qdd = 2.0 * ((qp - q) / _H - (q - qm) / np.where(hm > 0, hm, 1.0)) / (hm + _H)
         qdd = np.where(hm > 0, qdd, 0.0)
-        return GaitPlan(t, q, qd, qdd, phase, grf, self.schedule.speed(t))
+        return GaitPlan(t, q, qd, qdd, phase, grf[:, :, 0], grf[:, :, 1], self.schedule.speed(t))

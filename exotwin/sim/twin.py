@@ -31,7 +31,7 @@ from exotwin.errors import ConfigError
 from exotwin.gait.planner import PLAN_JOINTS, GaitPlan, GaitPlanner, Terrain
 from exotwin.gait.schedule import SpeedSchedule
 from exotwin.gait.subject import Subject
-from exotwin.sim.scene import EXO_PREFIX, CouplingParams, build_scene, compile_scene
+from exotwin.sim.scene import ANKLE_HEIGHT_PER_H, EXO_PREFIX, CouplingParams, build_scene, compile_scene
 from exotwin.sim.sensors import N_SENSED, SensorConfig, SensorModel
 
 __all__ = ["AK80_9_NO_LOAD_SPEED_RAD_S", "Twin", "TwinConfig", "TwinSample", "TwinTrace"]
@@ -159,6 +159,11 @@ class TwinTrace:
         return TwinSample(**{k: (float(v[i]) if k in ("time_s", "speed_m_s") else v[i]) for k, v in vars(self).items()})
 
     @staticmethod
+    def from_samples(samples: list[TwinSample]) -> TwinTrace:
+        """Stack samples into a trace."""
+        return TwinTrace(**{k: np.stack([np.asarray(vars(s)[k]) for s in samples]) for k in vars(samples[0])})
+
+    @staticmethod
     def concatenate(traces: list[TwinTrace]) -> TwinTrace:
         """Join traces in time order."""
         return TwinTrace(**{k: np.concatenate([vars(t)[k] for t in traces]) for k in vars(traces[0])})
@@ -213,6 +218,10 @@ class Twin:
         self._kp = m.actuator_gainprm[act, 0].copy()
         self._kd = -m.actuator_biasprm[act, 2].copy()
         self._feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, _HUMAN + f"foot_{s}") for s in ("left", "right")]
+        self._root_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, _HUMAN + "torso")
+        h = self.config.subject.height_m
+        # foot length (Winter 0.152 H), heel 0.2 lf behind the ankle, sole ANKLE_HEIGHT below it
+        self._foot_geometry = (0.152 * h, -0.2 * 0.152 * h, -ANKLE_HEIGHT_PER_H * h)
         if self.config.exo:
             ej = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, _EXO + f"hip_{s}") for s in ("left", "right")]
             self._exo_qpos = np.array([m.jnt_qposadr[j] for j in ej])
@@ -252,40 +261,54 @@ class Twin:
             self._s_cuff_v = sensors([_HUMAN + f"cuff_{s}_vel" for s in sides])
 
     # -- plan -> controls --------------------------------------------------------------------
-    def _feedforward(self, plan: GaitPlan, rows: npt.NDArray[np.int64]) -> FloatArray:
-        """Inverse dynamics of the planned motion (own body and planned ground reaction forces)
-        at the given plan rows, (len(rows), 9) in PLAN_JOINTS order: tau = qfrc_inverse - J' F."""
+    def _feedforward(self, plan: GaitPlan, rows: npt.NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
+        """Inverse dynamics of the planned motion and the ground reaction wrenches, at plan rows.
+
+        Each foot's ground reaction force acts at its centre of pressure (rolling from heel to
+        toe with stance progress) and points at the whole-body centre of mass, with the planned
+        vertical magnitude. Returns tau_ff (R, 9) in PLAN_JOINTS order (qfrc_inverse - J_p' F)
+        and the wrenches (R, 2, 6) at each foot's centre of mass (xfrc_applied layout).
+        """
         m, d = self.model, self._inv_data
         out = np.zeros((len(rows), len(PLAN_JOINTS)))
+        wrench = np.zeros((len(rows), 2, 6))
         jac = np.zeros((3, m.nv))
         qpos_idx, dof_idx = self._plan_qpos, self._plan_dof
+        cols = np.arange(len(PLAN_JOINTS))
         if self.config.exo:  # the exo follows the person exactly: no cuff load in the plan
             qpos_idx = np.concatenate([qpos_idx, self._exo_qpos])
             dof_idx = np.concatenate([dof_idx, self._exo_dof])
-            cols = np.concatenate([np.arange(len(PLAN_JOINTS)), self._hip_in_plan])
-        else:
-            cols = np.arange(len(PLAN_JOINTS))
+            cols = np.concatenate([cols, self._hip_in_plan])
         q, qd, qdd = plan.q[rows][:, cols], plan.qd[rows][:, cols], plan.qdd[rows][:, cols]
-        force = np.zeros((len(rows), 2, 3))
-        force[:, :, 0] = plan.grf_world_n[rows, :, 0]
-        force[:, :, 2] = plan.grf_world_n[rows, :, 1]
+        fz_all, progress = plan.grf_vertical_n[rows], plan.stance_progress[rows]
+        lf, heel, sole_z = self._foot_geometry
         for r in range(len(rows)):
             d.qpos[qpos_idx] = q[r]
             d.qvel[dof_idx] = qd[r]
             d.qacc[dof_idx] = qdd[r]
             mujoco.mj_inverse(m, d)
             tau = d.qfrc_inverse.copy()
+            com = d.subtree_com[self._root_body]
             for k, body in enumerate(self._feet):
-                mujoco.mj_jacBodyCom(m, d, jac, None, body)
-                tau -= force[r, k] @ jac
+                fz = fz_all[r, k]
+                if fz <= 0.0:
+                    continue
+                local = np.array([heel + progress[r, k] * 0.85 * lf, 0.0, sole_z])
+                cop = d.xpos[body] + d.xmat[body].reshape(3, 3) @ local
+                lean = (com[0] - cop[0]) / max(com[2] - cop[2], 0.2)
+                force = np.array([fz * lean, 0.0, fz])
+                mujoco.mj_jac(m, d, jac, None, cop, body)
+                tau -= force @ jac
+                wrench[r, k, :3] = force
+                wrench[r, k, 3:] = np.cross(cop - d.xipos[body], force)
             out[r] = tau[self._plan_dof]
-        return out
+        return out, wrench
 
     def _prepare_block(self, block: int) -> None:
-        """Controls for physics steps [block * B * n + 1, (block + 1) * B * n] (+ step 0)."""
+        """Controls for physics steps [block * B * n, (block + 1) * B * n]."""
         n, b = self._n, _BLOCK_TICKS
         j0 = block * b * n
-        steps = np.arange(j0, j0 + b * n + 1)  # step j0 is included for the first block's reset
+        steps = np.arange(j0, j0 + b * n + 1)
         t = steps * self._dt
         if t[-1] > self.planner.horizon_s:
             raise ConfigError(
@@ -293,16 +316,15 @@ class Twin:
             )
         plan = self.planner.evaluate(t)
         knots = np.arange(0, b * n + 1, n)
-        ff_knots = self._feedforward(plan, knots)
-        ff = np.empty((len(steps), len(PLAN_JOINTS)))
-        for c in range(len(PLAN_JOINTS)):
-            ff[:, c] = np.interp(np.arange(len(steps)), knots, ff_knots[:, c])
+        ff_knots, wrench_knots = self._feedforward(plan, knots)
+        rows = np.arange(len(steps))
+        ff = np.stack([np.interp(rows, knots, ff_knots[:, c]) for c in range(len(PLAN_JOINTS))], axis=1)
         controls = np.zeros((len(steps), self._ncontrol))
         controls[:, self._plan_act] = plan.q + (self._kd * plan.qd + ff) / self._kp
         nu = self.model.nu
         for k, body in enumerate(self._feet):
-            controls[:, nu + 6 * body + 0] = plan.grf_world_n[:, k, 0]
-            controls[:, nu + 6 * body + 2] = plan.grf_world_n[:, k, 1]
+            for c in range(6):
+                controls[:, nu + 6 * body + c] = np.interp(rows, knots, wrench_knots[:, k, c])
         self._block_start = j0
         self._block_controls = controls
         self._block_plan = plan

@@ -37,7 +37,8 @@
       <geom class="visual" name="housing" size="0.04 0.10 0.08" pos="-0.13 0 0.10"/>
       <geom class="visual" name="stator_left" type="cylinder" size="0.049 0.02" pos="0 0.19 0" euler="1.5708 0 0"/>
       <geom class="visual" name="stator_right" type="cylinder" size="0.049 0.02" pos="0 -0.19 0" euler="1.5708 0 0"/>
-      <site class="mpu9250" name="imu_torso" pos="-0.17 0 0.12"/>
+      <!-- IMUs sit on curved surfaces: a few degrees of roll/yaw against the segment axes. -->
+      <site class="mpu9250" name="imu_torso" pos="-0.17 0 0.12" euler="0.03 0.05 0.06"/>
 
       <body name="thigh_left" pos="0 0.19 0">
         <!-- Output flange, bar and cuff: 1.3 kg, COM 0.0689 m below the axis; with the
@@ -47,7 +48,7 @@
         <geom class="visual" name="bar_left" size="0.012 0.008 0.14" pos="0 0.01 -0.14"/>
         <geom class="visual" name="cuff_left" type="cylinder" size="0.07 0.04" pos="0 -0.05 -0.25" rgba="0.35 0.35 0.4 1"/>
         <site name="cuff_left" pos="0 -0.05 -0.25" size="0.01" group="4"/>
-        <site class="mpu9250" name="imu_thigh_left" pos="0.02 0.02 -0.15"/>
+        <site class="mpu9250" name="imu_thigh_left" pos="0.02 0.02 -0.15" euler="0.06 0 0.08"/>
       </body>
 
       <body name="thigh_right" pos="0 -0.19 0">
@@ -56,7 +57,7 @@
         <geom class="visual" name="bar_right" size="0.012 0.008 0.14" pos="0 -0.01 -0.14"/>
         <geom class="visual" name="cuff_right" type="cylinder" size="0.07 0.04" pos="0 0.05 -0.25" rgba="0.35 0.35 0.4 1"/>
         <site name="cuff_right" pos="0 0.05 -0.25" size="0.01" group="4"/>
-        <site class="mpu9250" name="imu_thigh_right" pos="0.02 -0.02 -0.15"/>
+        <site class="mpu9250" name="imu_thigh_right" pos="0.02 -0.02 -0.15" euler="-0.06 0 -0.08"/>
       </body>
     </body>
   </worldbody>

@@ -1,0 +1,128 @@
+"""The Backend contract that simulation, replay and hardware all honour.
+
+A backend is a context manager around one device session::
+
+    with SimBackend(config) as backend:        # __enter__ does nothing dangerous
+        obs = backend.reset()                  # start (or re-start) a session
+        for _ in range(n):
+            backend.command(controller(obs))   # applied until the next command
+            obs = backend.read()
+    # __exit__ -> close(): zero torque is sent and the device released, on every exit path
+
+Time: in simulation, time advances by one control period on each `command`; on hardware it
+advances with the clock and `read` returns the newest sample. Either way `Observation.time_s`
+never decreases.
+
+Subclasses implement `_reset`, `_read`, `_send` and `_release` (and may override `_stop`); the base class owns the rules
+every backend must keep (typed commands, zero torque on close, idempotent close, no use after
+close), so no implementation can forget them. `exotwin.testing.check_backend` checks a backend
+against this contract.
+"""
+
+from __future__ import annotations
+
+import abc
+from types import TracebackType
+
+from exotwin.errors import BackendClosedError, ContractError
+from exotwin.types import Observation, TorqueCommand
+
+__all__ = ["Backend"]
+
+
+class Backend(abc.ABC):
+    """Abstract backend: `reset`, `read`, `command`, `close`, and a context manager."""
+
+    def __init__(self) -> None:
+        self._closed = False
+        self._last_sent: TorqueCommand | None = None
+
+    # -- what subclasses implement ---------------------------------------------------------
+    @property
+    @abc.abstractmethod
+    def control_period_s(self) -> float:
+        """Nominal time between samples, s."""
+
+    @abc.abstractmethod
+    def _reset(self, seed: int | None) -> Observation:
+        """Start a session and return its first observation. Called by `reset`."""
+
+    @abc.abstractmethod
+    def _read(self) -> Observation:
+        """Return the newest observation. Called by `read`."""
+
+    @abc.abstractmethod
+    def _send(self, command: TorqueCommand) -> None:
+        """Send a validated command to the device. Called by `command` and by `close`."""
+
+    def _stop(self) -> None:
+        """Bring the device to zero torque. Called first by `close`; the default sends a zero
+        command. Override when a zero command must not also advance anything (simulation)."""
+        self._send(TorqueCommand.zero())
+
+    @abc.abstractmethod
+    def _release(self) -> None:
+        """Free the device (sockets, buses, simulators). Called once by `close`, after the
+        zero-torque command."""
+
+    # -- the contract ----------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> Observation:
+        """Start (or restart) a session; returns the first observation.
+
+        Args:
+            seed: seeds everything random in the backend (simulation); ignored by hardware.
+        """
+        self._check_open()
+        return self._reset(seed)
+
+    def read(self) -> Observation:
+        """The newest observation (never older than the previous one)."""
+        self._check_open()
+        return self._read()
+
+    def command(self, command: TorqueCommand) -> None:
+        """Apply `command` until the next one.
+
+        Raises:
+            ContractError: `command` is not a TorqueCommand.
+            BackendClosedError: the backend was closed.
+        """
+        self._check_open()
+        if not isinstance(command, TorqueCommand):
+            raise ContractError(f"command() takes a TorqueCommand, got {type(command).__name__}; wrap torques as TorqueCommand(left_nm, right_nm)")
+        self._send(command)
+        self._last_sent = command
+
+    def close(self) -> None:
+        """Send zero torque and release the device. Safe to call more than once."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._stop()
+            self._last_sent = TorqueCommand.zero()
+        finally:
+            self._release()
+
+    @property
+    def closed(self) -> bool:
+        """Whether `close` has run."""
+        return self._closed
+
+    @property
+    def last_command(self) -> TorqueCommand | None:
+        """The last command sent to the device (zero after close), or None before any."""
+        return self._last_sent
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise BackendClosedError(f"{type(self).__name__} is closed; create a new backend to start another session")
+
+    def __enter__(self) -> Backend:
+        self._check_open()
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()

@@ -1,0 +1,79 @@
+"""SimBackend: the Backend contract on the MuJoCo twin."""
+
+from __future__ import annotations
+
+from exotwin.backends.base import Backend
+from exotwin.errors import BackendError
+from exotwin.sim.twin import Twin, TwinConfig, TwinSample
+from exotwin.types import ImuReading, MotorReading, Observation, TorqueCommand
+
+__all__ = ["SimBackend", "observation_from_sample"]
+
+
+def observation_from_sample(sample: TwinSample) -> Observation:
+    """The Observation a controller sees from one twin sample (sensed values only)."""
+    a, g = sample.accel_imu_m_s2, sample.gyro_imu_rad_s
+    q, qd, tau = sample.motor_angle_rad, sample.motor_velocity_rad_s, sample.motor_torque_nm
+    imus = [ImuReading(tuple(a[i]), tuple(g[i])) for i in range(3)]  # type: ignore[arg-type]
+    return Observation(
+        time_s=sample.time_s,
+        thigh_left=imus[0],
+        thigh_right=imus[1],
+        torso=imus[2],
+        hip_left=MotorReading(float(q[0]), float(qd[0]), float(tau[0])),
+        hip_right=MotorReading(float(q[1]), float(qd[1]), float(tau[1])),
+    )
+
+
+class SimBackend(Backend):
+    """The twin as a backend: each `command` advances the simulation by one control period.
+
+    Args:
+        config: the run (the person, task, terrain, rates, sensors); must include the exo.
+
+    Attributes:
+        twin: the underlying Twin; `last_sample` holds the ground truth of the latest tick.
+    """
+
+    def __init__(self, config: TwinConfig | None = None) -> None:
+        super().__init__()
+        config = config or TwinConfig()
+        if not config.exo:
+            raise BackendError("SimBackend needs the exoskeleton (exo=True): without it there are no sensors or motors")
+        self.twin = Twin(config)
+        self.last_sample: TwinSample | None = None
+
+    @property
+    def control_period_s(self) -> float:
+        return 1.0 / self.twin.config.control_hz
+
+    def _reset(self, seed: int | None) -> Observation:
+        self.last_sample = self.twin.reset(seed)
+        return observation_from_sample(self.last_sample)
+
+    def _read(self) -> Observation:
+        if self.last_sample is None:
+            raise BackendError("read() before reset(): call reset() first")
+        return observation_from_sample(self.last_sample)
+
+    def _send(self, command: TorqueCommand) -> None:
+        if self.last_sample is None:
+            return  # nothing runs before reset: a zero command on close is a no-op
+        if self.twin.time_s + self.control_period_s > self.twin.config.duration_s + 1e-9:
+            raise BackendError(
+                f"the simulated run is {self.twin.config.duration_s:g} s long; create the backend with a longer duration_s"
+            )
+        self.last_sample = self.twin.step(command.left_nm, command.right_nm)
+
+    def _stop(self) -> None:
+        pass  # the twin applies a command only when stepped: after close it is never stepped
+
+    def _release(self) -> None:
+        self.last_sample = None
+
+    @property
+    def ground_truth(self) -> TwinSample:
+        """The latest tick's full twin sample (human torques, interaction, phase)."""
+        if self.last_sample is None:
+            raise BackendError("no sample yet: call reset() first")
+        return self.last_sample

@@ -1,0 +1,122 @@
+"""`exotwin demo`: the end-to-end job on built-in defaults.
+
+This slice (foundation) simulates the nominal person at 0.6, 1.0 and 1.4 m/s and a small
+population at 1.0 m/s with the motors at zero torque, records each run to MCAP, reads the
+recordings back and prints a summary table plus a figure of hip angle against gait phase.
+Later slices add labelling, training and the closed loop.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exotwin.analysis import cadence_from_phase, hip_range_of_motion_deg, phase_binned
+from exotwin.gait import SpeedSchedule, sample_subject
+from exotwin.io import read_recording
+from exotwin.sim import TwinConfig
+from exotwin.simulate import simulate
+
+__all__ = ["DemoRow", "run_demo"]
+
+SPEEDS_M_S = (0.6, 1.0, 1.4)
+
+
+@dataclass(frozen=True)
+class DemoRow:
+    """One line of the demo's summary."""
+
+    name: str
+    subject: int
+    speed_m_s: float
+    cadence_spm: float
+    hip_rom_deg: float
+    peak_human_hip_nm: float
+    rms_interaction_nm: float
+    path: Path
+
+
+def _row(name: str, subject: int, speed: float, path: Path) -> DemoRow:
+    rec = read_recording(path)
+    settle = rec.time_s >= 2.0  # skip the first two seconds (start-up transient)
+    assert rec.phase is not None and rec.human_torque_nm is not None and rec.interaction_torque_nm is not None
+    assert rec.motor_angle_rad is not None
+    return DemoRow(
+        name,
+        subject,
+        speed,
+        cadence_from_phase(rec.time_s[settle], rec.phase[settle, 1]),
+        hip_range_of_motion_deg(rec.motor_angle_rad[settle, 1]),
+        float(np.max(np.abs(rec.human_torque_nm[settle, :2]))),
+        float(np.sqrt(np.mean(rec.interaction_torque_nm[settle] ** 2))),
+        path,
+    )
+
+
+def _figure(rows: list[DemoRow], out: Path) -> Path | None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    for row in rows:
+        if row.subject != 0:
+            continue
+        rec = read_recording(row.path)
+        assert rec.phase is not None and rec.motor_angle_rad is not None
+        keep = rec.time_s >= 2.0
+        centres, mean, std = phase_binned(rec.phase[keep, 1], np.rad2deg(rec.motor_angle_rad[keep, 1]), bins=50)
+        line = ax.plot(100 * centres, mean, label=f"{row.speed_m_s:.1f} m/s")[0]
+        ax.fill_between(100 * centres, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_xlabel("gait cycle, % (right heel strike = 0)")
+    ax.set_ylabel("right hip motor angle, deg (flexion +)")
+    ax.set_title("Simulated hip angle vs gait phase (mean ± s.d.)")
+    ax.legend()
+    fig.tight_layout()
+    path = out / "hip_angle_vs_phase.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def run_demo(out: Path, quick: bool = False) -> list[DemoRow]:
+    """Run the demo into folder `out`; returns the summary rows.
+
+    Args:
+        out: output folder (created).
+        quick: shorter runs and one population subject (about 10 s instead of about 1 min).
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    duration = 6.0 if quick else 30.0
+    population = (1,) if quick else (1, 2, 3, 4)
+    t0 = time.perf_counter()
+    jobs = [(f"walk_{v:.1f}", 0, v) for v in SPEEDS_M_S] + [(f"subject_{s}_walk_1.0", s, 1.0) for s in population]
+    rows = []
+    for i, (name, subject, speed) in enumerate(jobs, 1):
+        print(f"[{i}/{len(jobs)}] simulating {name}: subject {subject}, {speed:.1f} m/s, {duration:g} s", flush=True)
+        cfg = TwinConfig(
+            subject=sample_subject(subject, seed=0), schedule=SpeedSchedule.constant(speed), duration_s=duration, seed=0
+        )
+        path = out / f"{name}.mcap"
+        simulate(cfg, path, progress=False)
+        rows.append(_row(name, subject, speed, path))
+    figure = _figure(rows, out)
+    wall = time.perf_counter() - t0
+    print()
+    print(f"{'run':24s} {'speed':>6s} {'cadence':>8s} {'hip ROM':>8s} {'peak hip':>9s} {'cuff RMS':>9s}")
+    print(f"{'':24s} {'m/s':>6s} {'steps/min':>8s} {'deg':>8s} {'N·m':>9s} {'N·m':>9s}")
+    for r in rows:
+        print(f"{r.name:24s} {r.speed_m_s:6.1f} {r.cadence_spm:8.1f} {r.hip_rom_deg:8.1f} {r.peak_human_hip_nm:9.1f} {r.rms_interaction_nm:9.2f}")
+    print()
+    print(f"simulated {len(jobs) * duration:g} s of walking in {wall:.1f} s; recordings in {out}/")
+    if figure is not None:
+        print(f"figure: {figure}")
+    print(f"inspect a run: exotwin info {rows[1].path}")
+    return rows
