@@ -1,0 +1,34 @@
+"""Shared fixtures: short, seeded twin runs reused across tests (module scope keeps CI fast)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+from exotwin.gait import SpeedSchedule, Terrain
+from exotwin.sim import SensorConfig, TwinConfig
+from exotwin.simulate import simulate
+
+
+def walk_config(speed: float = 1.0, duration: float = 8.0, noise: bool = False, **kw: object) -> TwinConfig:
+    """A level walk of the nominal subject."""
+    kw.setdefault("schedule", SpeedSchedule.constant(speed))
+    return TwinConfig(duration_s=duration, sensors=SensorConfig(enabled=noise), **kw)  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="session")
+def walks() -> dict[float, object]:
+    """Noise-free 8 s walks at 0.6, 1.0 and 1.4 m/s (traces), simulated once per session."""
+    return {v: simulate(walk_config(v), progress=False) for v in (0.6, 1.0, 1.4)}
+
+
+@pytest.fixture()
+def rng() -> np.random.Generator:
+    return np.random.default_rng(1234)
+
+
+__all__ = ["SpeedSchedule", "Terrain", "walk_config"]

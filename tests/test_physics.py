@@ -1,0 +1,101 @@
+"""Physics of the twin: gravity, determinism, the cuff's interaction torque, timing."""
+
+import numpy as np
+import pytest
+
+from exotwin.errors import ConfigError
+from exotwin.gait import SpeedSchedule
+from exotwin.sim import SensorConfig, Twin, TwinConfig
+from exotwin.simulate import simulate
+
+from .conftest import walk_config
+
+
+def _stand(noise: bool = False, duration: float = 3.0) -> TwinConfig:
+    return TwinConfig(task="stand", duration_s=duration, sensors=SensorConfig(enabled=noise))
+
+
+def test_imus_read_gravity_while_standing():
+    trace = simulate(_stand(), progress=False)
+    norms = np.linalg.norm(trace.accel_imu_m_s2, axis=2)  # (T, 3)
+    np.testing.assert_allclose(norms[50:], 9.81, atol=0.05)
+    assert np.all(trace.accel_imu_m_s2[50:, :, 2] > 9.5), "each IMU's z axis is up when standing"
+
+
+def test_same_seed_same_run_bit_for_bit():
+    cfg = walk_config(duration=3.0, noise=True, seed=7)
+    a, b = simulate(cfg, progress=False), simulate(cfg, progress=False)
+    for field in vars(a):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    c = simulate(walk_config(duration=3.0, noise=True, seed=8), progress=False)
+    assert not np.array_equal(a.accel_imu_m_s2, c.accel_imu_m_s2)
+
+
+def test_tick_by_tick_equals_block_rollout():
+    cfg = walk_config(duration=3.0, noise=True)
+    stepped = Twin(cfg)
+    stepped.reset()
+    samples = [stepped.step(0.0, 0.0) for _ in range(250)]
+    block = Twin(cfg)
+    block.reset()
+    trace = block.run_zero_torque(250)
+    for field in ("accel_imu_m_s2", "motor_angle_rad", "human_torque_nm", "interaction_torque_nm", "time_s"):
+        np.testing.assert_array_equal(np.array([getattr(s, field) for s in samples]), getattr(trace, field), err_msg=field)
+
+
+def test_interaction_torque_zero_when_relaxed_and_signed_when_loaded():
+    twin = Twin(_stand(duration=4.0))
+    first = twin.reset()
+    np.testing.assert_array_equal(first.interaction_torque_nm, 0.0)  # exo and thigh start aligned, at rest
+    relaxed = [twin.step(0.0, 0.0) for _ in range(100)]
+    # carrying only the bar's weight (0.879 sin(0.05) N·m) and its back-drive friction
+    assert np.max(np.abs([s.interaction_torque_nm for s in relaxed[50:]])) < 0.6
+    loaded = [twin.step(5.0, -3.0) for _ in range(100)]
+    tail = np.array([s.interaction_torque_nm for s in loaded[50:]])
+    # the motor pushes the cuff: the torque on the person follows the command's sign
+    assert np.all(tail[:, 0] > 3.5) and np.all(tail[:, 0] < 5.6)
+    assert np.all(tail[:, 1] < -1.5) and np.all(tail[:, 1] > -3.6)
+    measured = np.array([s.motor_torque_nm for s in loaded[50:]])
+    np.testing.assert_allclose(measured, np.tile([5.0, -3.0], (50, 1)), atol=0.01)
+
+
+def test_motor_torque_is_limited_to_the_actuator_rating():
+    twin = Twin(_stand(duration=2.0))
+    twin.reset()
+    s = twin.step(40.0, -40.0)  # from rest: the full rating
+    np.testing.assert_allclose(s.motor_torque_nm, [18.0, -18.0], atol=0.01)
+    later = [twin.step(40.0, -40.0) for _ in range(3)][-1]  # moving: the torque-speed line caps it
+    cap = 18.0 * (1.0 - np.abs(later.motor_velocity_rad_s) / 60.0)
+    assert np.all(np.abs(later.motor_torque_nm) <= cap + 0.01) and np.all(np.abs(later.motor_velocity_rad_s) > 0.5)
+    with pytest.raises(ConfigError, match="finite"):
+        twin.step(float("nan"), 0.0)
+
+
+def test_assistance_reduces_the_persons_hip_effort():
+    """A flexion push when the hip flexes (swing) lowers the person's hip torque there."""
+    cfg = walk_config(duration=6.0)
+    base = simulate(cfg, progress=False)
+    twin = Twin(cfg)
+    twin.reset()
+    assisted = []
+    for _ in range(600):
+        prev = assisted[-1] if assisted else None
+        vel = prev.human_velocity_rad_s[:2] if prev is not None else np.zeros(2)
+        torque = np.clip(3.0 * vel, -6.0, 6.0)  # push along the motion
+        assisted.append(twin.step(*torque))
+    effort = np.mean(np.abs(np.array([s.human_torque_nm[:2] for s in assisted[200:]]) * np.array([s.human_velocity_rad_s[:2] for s in assisted[200:]])))
+    base_effort = np.mean(np.abs(base.human_torque_nm[201:601, :2] * base.human_velocity_rad_s[201:601, :2]))
+    assert effort < 0.95 * base_effort
+
+
+def test_rates_must_divide():
+    with pytest.raises(ConfigError, match="divide"):
+        TwinConfig(control_hz=300.0)
+    assert TwinConfig(control_hz=200.0).substeps == 5
+
+
+def test_run_longer_than_planned_is_refused():
+    twin = Twin(TwinConfig(duration_s=0.5, schedule=SpeedSchedule.constant(1.0)))
+    twin.reset()
+    with pytest.raises(ConfigError, match="duration"):
+        twin.run_zero_torque(300)
