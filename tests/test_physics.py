@@ -64,9 +64,11 @@ def test_motor_torque_is_limited_to_the_actuator_rating():
     twin.reset()
     s = twin.step(40.0, -40.0)  # from rest: the full rating
     np.testing.assert_allclose(s.motor_torque_nm, [18.0, -18.0], atol=0.01)
-    later = [twin.step(40.0, -40.0) for _ in range(3)][-1]  # moving: the torque-speed line caps it
-    cap = 18.0 * (1.0 - np.abs(later.motor_velocity_rad_s) / 60.0)
-    assert np.all(np.abs(later.motor_torque_nm) <= cap + 0.01) and np.all(np.abs(later.motor_velocity_rad_s) > 0.5)
+    prev = [twin.step(40.0, -40.0) for _ in range(3)][-1]
+    later = twin.step(40.0, -40.0)  # moving: the torque-speed line caps it at the tick's start velocity
+    cap = 18.0 * (1.0 - np.abs(prev.motor_velocity_rad_s) / 60.0)
+    assert np.all(np.abs(prev.motor_velocity_rad_s) > 0.5)
+    np.testing.assert_allclose(np.abs(later.motor_torque_nm), cap, atol=0.01)
     with pytest.raises(ConfigError, match="finite"):
         twin.step(float("nan"), 0.0)
 
