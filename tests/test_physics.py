@@ -64,11 +64,9 @@ def test_motor_torque_is_limited_to_the_actuator_rating():
     twin.reset()
     s = twin.step(40.0, -40.0)  # from rest: the full rating
     np.testing.assert_allclose(s.motor_torque_nm, [18.0, -18.0], atol=0.01)
-    prev = [twin.step(40.0, -40.0) for _ in range(3)][-1]
-    later = twin.step(40.0, -40.0)  # moving: the torque-speed line caps it at the tick's start velocity
-    cap = 18.0 * (1.0 - np.abs(prev.motor_velocity_rad_s) / 60.0)
-    assert np.all(np.abs(prev.motor_velocity_rad_s) > 0.5)
-    np.testing.assert_allclose(np.abs(later.motor_torque_nm), cap, atol=0.01)
+    # the AK80-9 torque-speed line: no motoring torque beyond 60 rad/s, braking unlimited
+    limited = twin._limit(np.array([40.0, 40.0, -10.0, 10.0]), np.array([30.0, -30.0, 59.0, 70.0]))
+    np.testing.assert_allclose(limited, [9.0, 18.0, -10.0, 0.0])
     with pytest.raises(ConfigError, match="finite"):
         twin.step(float("nan"), 0.0)
 
