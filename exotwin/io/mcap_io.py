@@ -209,7 +209,7 @@ class Recording:
         metadata: the run's settings (the `exotwin` metadata record, JSON-decoded).
         time_s: (N,) s.
         features: (N, 20) in exotwin.types.FEATURE_NAMES order, or None without IMUs/motors.
-        motor_velocity_rad_s: (N, 2); motor_torque_nm: (N, 2) measured output torque.
+        motor_angle_rad, motor_velocity_rad_s: (N, 2); motor_torque_nm: (N, 2) measured output torque.
         command_nm: (N, 2) commanded torque; label_nm: (N, 2) estimated torque labels.
         interaction_torque_nm: (N, 2); human_angle_rad, human_velocity_rad_s, human_torque_nm:
             (N, 4) hips and knees; phase: (N, 2) left, right.
@@ -220,6 +220,7 @@ class Recording:
     metadata: dict[str, Any]
     time_s: FloatArray
     features: FloatArray | None
+    motor_angle_rad: FloatArray | None
     motor_velocity_rad_s: FloatArray | None
     motor_torque_nm: FloatArray | None
     command_nm: FloatArray | None
@@ -234,11 +235,6 @@ class Recording:
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
-
-    @property
-    def motor_angle_rad(self) -> FloatArray | None:
-        """(N, 2) hip_left, hip_right angle (a view into `features`)."""
-        return None if self.features is None else self.features[:, 18:20]
 
     @property
     def rate_hz(self) -> float:
@@ -466,12 +462,13 @@ def _assemble(p: Path, channels: dict[int, _Channel], metadata: dict[str, Any], 
         out[ok] = src[key][pos[ok]]
         return out
 
-    features = vel = torque = None
+    features = angle = vel = torque = None
     if base_topic == "/exo/joint_states" and all(IMU_TOPICS[n] in by_topic for n in IMU_NAMES):
         acc = np.stack([aligned(IMU_TOPICS[n], "linear_acceleration", 3) for n in IMU_NAMES], axis=1)  # type: ignore[arg-type]
         gyr = np.stack([aligned(IMU_TOPICS[n], "angular_velocity", 3) for n in IMU_NAMES], axis=1)  # type: ignore[arg-type]
         features = features_from_arrays(acc, gyr, by_topic[base_topic]["position"])
     if base_topic == "/exo/joint_states":
+        angle = by_topic[base_topic]["position"]
         vel = by_topic[base_topic]["velocity"]
         torque = by_topic[base_topic]["effort"]
     return Recording(
@@ -479,6 +476,7 @@ def _assemble(p: Path, channels: dict[int, _Channel], metadata: dict[str, Any], 
         metadata=metadata,
         time_s=stamps / 1e9,
         features=features,
+        motor_angle_rad=angle,
         motor_velocity_rad_s=vel,
         motor_torque_nm=torque,
         command_nm=aligned("/exo/torque_command", "effort", 2),

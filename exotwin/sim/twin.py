@@ -309,7 +309,7 @@ class Twin:
         n, b = self._n, _BLOCK_TICKS
         j0 = block * b * n
         steps = np.arange(j0, j0 + b * n + 1)
-        t = steps * self._dt
+        t = steps / self.config.physics_hz  # exact decimal times (0.35, not 0.35000000000000003)
         if t[-1] > self.planner.horizon_s:
             raise ConfigError(
                 f"the run is longer than the planned duration {self.config.duration_s:g} s: raise duration_s"
