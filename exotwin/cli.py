@@ -52,8 +52,8 @@ def _check_writable(path: Path) -> None:
     parent = path.resolve().parent
     while not parent.exists():
         parent = parent.parent
-    if not os.access(parent, os.W_OK):
-        raise ConfigError(f"cannot write under {parent}: choose a writable --out path")
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ConfigError(f"cannot write under {parent} (not a writable folder): choose a writable --out path")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:

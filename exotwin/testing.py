@@ -61,13 +61,16 @@ def check_observation(obs: object, where: str = "read()") -> Observation:
     return obs
 
 
-def check_backend(backend: Backend, ticks: int = 20, seed: int = 0) -> None:
+def check_backend(backend: Backend, ticks: int = 20, seed: int = 0, probe_torque_nm: float = 0.5) -> None:
     """Run the Backend contract against `backend` (it ends closed).
 
     Args:
         backend: the backend under test (not yet reset).
-        ticks: control periods to exercise with zero torque.
+        ticks: control periods to exercise (zero torque, then one probe tick).
         seed: passed to reset().
+        probe_torque_nm: torque of the last tick before close(), so that the check can see
+            close() bring it back to zero; 0 never sends torque (then a close() that forgets
+            zero torque cannot be detected).
 
     Raises:
         ContractError: the first broken rule, with its likely cause.
@@ -99,6 +102,7 @@ def check_backend(backend: Backend, ticks: int = 20, seed: int = 0) -> None:
         raise ContractError(f"mean |accel| is {mean_accel:.2f}: the IMUs report g, convert to m/s^2 (x 9.80665)")
     if not 2.0 < mean_accel < 40.0:
         raise ContractError(f"mean |accel| is {mean_accel:.2f} m/s^2, far from gravity's 9.81: check accelerometer scaling")
+    backend.command(TorqueCommand(probe_torque_nm, probe_torque_nm))
     try:
         backend.command(1.5)  # type: ignore[arg-type]
     except ExotwinError:

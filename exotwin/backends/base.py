@@ -13,7 +13,7 @@ Time: in simulation, time advances by one control period on each `command`; on h
 advances with the clock and `read` returns the newest sample. Either way `Observation.time_s`
 never decreases.
 
-Subclasses implement `_reset`, `_read`, `_send` and `_release` (and may override `_stop`); the base class owns the rules
+Subclasses implement `_reset`, `_read`, `_send` and `_release`; the base class owns the rules
 every backend must keep (typed commands, zero torque on close, idempotent close, no use after
 close), so no implementation can forget them. `exotwin.testing.check_backend` checks a backend
 against this contract.
@@ -35,6 +35,7 @@ class Backend(abc.ABC):
 
     def __init__(self) -> None:
         self._closed = False
+        self._closing = False  # True while close() sends its zero command
         self._last_sent: TorqueCommand | None = None
 
     # -- what subclasses implement ---------------------------------------------------------
@@ -53,12 +54,8 @@ class Backend(abc.ABC):
 
     @abc.abstractmethod
     def _send(self, command: TorqueCommand) -> None:
-        """Send a validated command to the device. Called by `command` and by `close`."""
-
-    def _stop(self) -> None:
-        """Bring the device to zero torque. Called first by `close`; the default sends a zero
-        command. Override when a zero command must not also advance anything (simulation)."""
-        self._send(TorqueCommand.zero())
+        """Send a validated command to the device. Called by `command`, and by `close` with
+        zero torque (then `self._closing` is True: send it, but start nothing new)."""
 
     @abc.abstractmethod
     def _release(self) -> None:
@@ -98,9 +95,11 @@ class Backend(abc.ABC):
         if self._closed:
             return
         self._closed = True
+        self._closing = True
         try:
-            self._stop()
-            self._last_sent = TorqueCommand.zero()
+            zero = TorqueCommand.zero()
+            self._send(zero)
+            self._last_sent = zero
         finally:
             self._release()
 

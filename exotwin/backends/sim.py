@@ -57,16 +57,13 @@ class SimBackend(Backend):
         return observation_from_sample(self.last_sample)
 
     def _send(self, command: TorqueCommand) -> None:
-        if self.last_sample is None:
-            return  # nothing runs before reset: a zero command on close is a no-op
+        if self.last_sample is None or self._closing:
+            return  # the twin applies a command only when stepped, and it is not stepped again
         if self.twin.time_s + self.control_period_s > self.twin.config.duration_s + 1e-9:
             raise BackendError(
                 f"the simulated run is {self.twin.config.duration_s:g} s long; create the backend with a longer duration_s"
             )
         self.last_sample = self.twin.step(command.left_nm, command.right_nm)
-
-    def _stop(self) -> None:
-        pass  # the twin applies a command only when stepped: after close it is never stepped
 
     def _release(self) -> None:
         self.last_sample = None

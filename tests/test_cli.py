@@ -1,0 +1,77 @@
+"""The command line, end to end, and its one-line errors."""
+
+import subprocess
+import sys
+
+import pytest
+
+from exotwin.cli import main
+from exotwin.io import read_recording
+
+
+def test_simulate_then_info(tmp_path, capsys):
+    out = tmp_path / "run.mcap"
+    assert main(["simulate", "--out", str(out), "--speed", "1.4", "--duration", "4", "--seed", "2", "--subject", "3"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    rec = read_recording(out)
+    assert len(rec) == 401 and rec.metadata["subject"]["index"] == 3
+    assert main(["info", str(out)]) == 0
+    text = capsys.readouterr().out
+    for needle in ("4.00 s", "100.0 Hz", "cadence", "hip range", "/imu/torso", "subject   #3"):
+        assert needle in text, needle
+
+
+def test_simulate_options(tmp_path, capsys):
+    out = tmp_path / "s.mcap"
+    args = ["simulate", "--out", str(out), "--schedule", "0:1.0,2:0", "--terrain", "incline:5", "--duration", "3",
+            "--rate", "200", "--no-noise"]  # fmt: skip
+    assert main(args) == 0
+    rec = read_recording(out)
+    assert rec.rate_hz == pytest.approx(200.0) and rec.metadata["terrain"] == "incline:5" and rec.metadata["noise"] is False
+    assert main(["simulate", "--out", str(tmp_path / "n.mcap"), "--no-exo", "--duration", "1"]) == 0
+    assert main(["info", str(tmp_path / "n.mcap"), "--json"]) == 0
+    assert '"exo": false' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--speed", "-1"], "outside 0..6"),
+        (["--speed", "40"], "outside 0..6"),
+        (["--terrain", "lava"], "unknown terrain"),
+        (["--schedule", "0:1,bad"], "cannot parse"),
+        (["--task", "fly"], "unknown task"),
+        (["--rate", "300"], "must divide"),
+        (["--duration", "0"], "duration"),
+        (["--speed", "1", "--schedule", "0:1"], "not both"),
+    ],
+)
+def test_bad_input_is_one_line_naming_the_fix(tmp_path, capsys, args, needle):
+    code = main(["simulate", "--out", str(tmp_path / "x.mcap"), *args])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and needle in err, err
+
+
+def test_unwritable_and_wrong_paths(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    code = main(["simulate", "--out", str(blocker / "x.mcap"), "--duration", "1"])  # unwritable even as root
+    assert code == 2 and "writable" in capsys.readouterr().err
+    assert main(["simulate", "--out", str(tmp_path / "x.bag")]) == 2
+    assert "must end in .mcap" in capsys.readouterr().err
+    assert main(["info", str(tmp_path / "nothing.mcap")]) == 2
+    assert "no such recording" in capsys.readouterr().err
+
+
+def test_console_script_and_module_entry_points():
+    out = subprocess.run([sys.executable, "-m", "exotwin", "--version"], capture_output=True, text=True, check=True)
+    assert out.stdout.startswith("exotwin ")
+
+
+def test_demo_quick_end_to_end(tmp_path, capsys):
+    assert main(["demo", "--quick", "--out", str(tmp_path / "demo")]) == 0
+    text = capsys.readouterr().out
+    assert "walk_1.4" in text and "exotwin info" in text
+    assert (tmp_path / "demo" / "walk_1.0.mcap").is_file()
+    assert (tmp_path / "demo" / "hip_angle_vs_phase.png").stat().st_size > 10_000
