@@ -3,7 +3,7 @@ estimation via dynamics-aware optimisation)."""
 
 __version__ = "0.1.0"
 
-from exotwin.errors import ExotwinError  # noqa: E402
-from exotwin.types import FEATURE_NAMES, ImuReading, MotorReading, Observation, TorqueCommand  # noqa: E402
+from exotwin.errors import ExotwinError
+from exotwin.types import FEATURE_NAMES, ImuReading, MotorReading, Observation, TorqueCommand
 
 __all__ = ["FEATURE_NAMES", "ExotwinError", "ImuReading", "MotorReading", "Observation", "TorqueCommand", "__version__"]

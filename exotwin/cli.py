@@ -79,14 +79,18 @@ def _cmd_info(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
         return 0
-    print(f"{summary['file']}: {summary['duration_s']:.2f} s, {summary['samples']} samples at {summary['rate_hz']:.1f} Hz"
-          + (" (TRUNCATED: the writer stopped early)" if summary["truncated"] else ""))
+    print(
+        f"{summary['file']}: {summary['duration_s']:.2f} s, {summary['samples']} samples at {summary['rate_hz']:.1f} Hz"
+        + (" (TRUNCATED: the writer stopped early)" if summary["truncated"] else "")
+    )
     for key in ("task", "terrain", "schedule", "seed", "exo", "noise"):
         if key in summary:
             print(f"  {key:9s} {summary[key]}")
     if "subject" in summary:
         s = summary["subject"]
-        print(f"  subject   #{s.get('index')}: {s.get('body_mass_kg')} kg, {s.get('height_m')} m, leg {s.get('leg_length_m', float('nan')):.3f} m")
+        print(
+            f"  subject   #{s.get('index')}: {s.get('body_mass_kg')} kg, {s.get('height_m')} m, leg {s.get('leg_length_m', float('nan')):.3f} m"
+        )
     if "cadence_spm" in summary:
         print(f"  cadence   {summary['cadence_spm']:.1f} steps/min")
     if "hip_range_deg" in summary:

@@ -113,7 +113,9 @@ def run_demo(out: Path, quick: bool = False) -> list[DemoRow]:
     print(f"{'run':24s} {'speed':>6s} {'cadence':>8s} {'hip ROM':>8s} {'peak hip':>9s} {'cuff RMS':>9s}")
     print(f"{'':24s} {'m/s':>6s} {'steps/min':>8s} {'deg':>8s} {'N·m':>9s} {'N·m':>9s}")
     for r in rows:
-        print(f"{r.name:24s} {r.speed_m_s:6.1f} {r.cadence_spm:8.1f} {r.hip_rom_deg:8.1f} {r.peak_human_hip_nm:9.1f} {r.rms_interaction_nm:9.2f}")
+        print(
+            f"{r.name:24s} {r.speed_m_s:6.1f} {r.cadence_spm:8.1f} {r.hip_rom_deg:8.1f} {r.peak_human_hip_nm:9.1f} {r.rms_interaction_nm:9.2f}"
+        )
     print()
     print(f"simulated {len(jobs) * duration:g} s of walking in {wall:.1f} s; recordings in {out}/")
     if figure is not None:

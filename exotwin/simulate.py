@@ -31,7 +31,7 @@ def simulate(
         Every tick from t = 0, including the first.
     """
     twin = Twin(config)
-    ticks = int(round(config.duration_s * config.control_hz))
+    ticks = round(config.duration_s * config.control_hz)
     first = TwinTrace.from_samples([twin.reset()])
     traces = [first]
     topics = tuple(t for t in TOPICS if t != "/exo/torque_label")

@@ -44,20 +44,30 @@ def check_observation(obs: object, where: str = "read()") -> Observation:
         if not (np.all(np.isfinite(a)) and np.all(np.isfinite(g))):
             raise ContractError(f"{where}: IMU {name} reports non-finite values {a}, {g}; is the IMU source connected?")
         if np.linalg.norm(a) > _ACCEL_MAX_M_S2:
-            raise ContractError(f"{where}: |accel| of {name} is {np.linalg.norm(a):.1f} m/s^2, beyond 16 g: are the raw counts scaled?")
+            raise ContractError(
+                f"{where}: |accel| of {name} is {np.linalg.norm(a):.1f} m/s^2, beyond 16 g: are the raw counts scaled?"
+            )
         if np.linalg.norm(g) > _GYRO_MAX_RAD_S:
-            raise ContractError(f"{where}: |gyro| of {name} is {np.linalg.norm(g):.1f} rad/s: deg/s not converted to rad/s?")
+            raise ContractError(
+                f"{where}: |gyro| of {name} is {np.linalg.norm(g):.1f} rad/s: deg/s not converted to rad/s?"
+            )
     for name in MOTOR_NAMES:
         m = getattr(obs, name)
         values = (m.angle_rad, m.velocity_rad_s, m.torque_nm)
         if not all(math.isfinite(v) for v in values):
             raise ContractError(f"{where}: motor {name} reports non-finite values {values}; is the motor answering?")
         if abs(m.angle_rad) > _ANGLE_MAX_RAD:
-            raise ContractError(f"{where}: {name} angle {m.angle_rad:.2f} rad is beyond 2 pi: degrees not converted to radians?")
+            raise ContractError(
+                f"{where}: {name} angle {m.angle_rad:.2f} rad is beyond 2 pi: degrees not converted to radians?"
+            )
         if abs(m.velocity_rad_s) > _VELOCITY_MAX_RAD_S:
-            raise ContractError(f"{where}: {name} velocity {m.velocity_rad_s:.1f} rad/s exceeds the AK80-9's 60 rad/s: rpm or deg/s?")
+            raise ContractError(
+                f"{where}: {name} velocity {m.velocity_rad_s:.1f} rad/s exceeds the AK80-9's 60 rad/s: rpm or deg/s?"
+            )
         if abs(m.torque_nm) > _TORQUE_MAX_NM:
-            raise ContractError(f"{where}: {name} torque {m.torque_nm:.1f} N·m is beyond the AK80-9: motor-side or current units?")
+            raise ContractError(
+                f"{where}: {name} torque {m.torque_nm:.1f} N·m is beyond the AK80-9: motor-side or current units?"
+            )
     return obs
 
 
@@ -82,7 +92,7 @@ def check_backend(backend: Backend, ticks: int = 20, seed: int = 0, probe_torque
         raise ContractError(f"control_period_s must be a positive float in seconds, got {period!r}")
     obs = check_observation(backend.reset(seed=seed), "reset()")
     times = [obs.time_s]
-    accel_norms = []
+    accel_norms: list[float] = []
     for k in range(ticks):
         again = backend.read()
         if again.time_s < times[-1]:
@@ -96,12 +106,16 @@ def check_backend(backend: Backend, ticks: int = 20, seed: int = 0, probe_torque
         times.append(obs.time_s)
         accel_norms.extend(float(np.linalg.norm(getattr(obs, n).accel_imu_m_s2)) for n in IMU_NAMES)
     if times[-1] <= times[0]:
-        raise ContractError(f"time did not advance over {ticks} ticks (stuck at {times[0]} s): is the sensor stream live?")
+        raise ContractError(
+            f"time did not advance over {ticks} ticks (stuck at {times[0]} s): is the sensor stream live?"
+        )
     mean_accel = float(np.mean(accel_norms))
     if 0.5 < mean_accel < 1.5:
         raise ContractError(f"mean |accel| is {mean_accel:.2f}: the IMUs report g, convert to m/s^2 (x 9.80665)")
     if not 2.0 < mean_accel < 40.0:
-        raise ContractError(f"mean |accel| is {mean_accel:.2f} m/s^2, far from gravity's 9.81: check accelerometer scaling")
+        raise ContractError(
+            f"mean |accel| is {mean_accel:.2f} m/s^2, far from gravity's 9.81: check accelerometer scaling"
+        )
     backend.command(TorqueCommand(probe_torque_nm, probe_torque_nm))
     try:
         backend.command(1.5)  # type: ignore[arg-type]
@@ -114,7 +128,7 @@ def check_backend(backend: Backend, ticks: int = 20, seed: int = 0, probe_torque
         raise ContractError(f"after close() the last command is {backend.last_command}, not zero torque")
     try:
         backend.close()
-    except Exception as exc:  # noqa: BLE001 - any exception here is the finding
+    except Exception as exc:
         raise ContractError(f"a second close() raised {type(exc).__name__}: {exc}; close() must be idempotent") from exc
     try:
         backend.read()

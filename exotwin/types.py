@@ -137,7 +137,9 @@ class Observation:
                 raise ConfigError(f"Observation.{name} must be an ImuReading, got {type(getattr(self, name)).__name__}")
         for name in MOTOR_NAMES:
             if not isinstance(getattr(self, name), MotorReading):
-                raise ConfigError(f"Observation.{name} must be a MotorReading, got {type(getattr(self, name)).__name__}")
+                raise ConfigError(
+                    f"Observation.{name} must be a MotorReading, got {type(getattr(self, name)).__name__}"
+                )
 
     def features(self) -> FloatArray:
         """The paper's 20-feature vector in `FEATURE_NAMES` order, shape (20,)."""
@@ -162,7 +164,7 @@ class Observation:
         f = np.asarray(features, dtype=float)
         if f.shape != (N_FEATURES,):
             raise ConfigError(f"features must have shape ({N_FEATURES},) in FEATURE_NAMES order, got {f.shape}")
-        imus = [ImuReading(tuple(f[6 * i : 6 * i + 3]), tuple(f[6 * i + 3 : 6 * i + 6])) for i in range(3)]  # type: ignore[arg-type]
+        imus = [ImuReading(tuple(f[6 * i : 6 * i + 3]), tuple(f[6 * i + 3 : 6 * i + 6])) for i in range(3)]
         return cls(
             time_s=time_s,
             thigh_left=imus[0],
@@ -191,9 +193,7 @@ def features_from_arrays(
     q = np.asarray(motor_angle_rad, dtype=float)
     n = a.shape[0]
     if a.shape != (n, 3, 3) or g.shape != (n, 3, 3) or q.shape != (n, 2):
-        raise ConfigError(
-            f"expected accel (N,3,3), gyro (N,3,3), angles (N,2); got {a.shape}, {g.shape}, {q.shape}"
-        )
+        raise ConfigError(f"expected accel (N,3,3), gyro (N,3,3), angles (N,2); got {a.shape}, {g.shape}, {q.shape}")
     imu = np.concatenate([a, g], axis=2).reshape(n, 18)  # per IMU: accel xyz, gyro xyz
     return np.concatenate([imu, q], axis=1)
 

@@ -103,7 +103,10 @@ def _with_motor(obs, **changes):
 def _with_imu(obs, accel=None, gyro=None):
     imu = obs.torso
     return dataclasses.replace(
-        obs, torso=ImuReading(accel if accel is not None else imu.accel_imu_m_s2, gyro if gyro is not None else imu.gyro_imu_rad_s)
+        obs,
+        torso=ImuReading(
+            accel if accel is not None else imu.accel_imu_m_s2, gyro if gyro is not None else imu.gyro_imu_rad_s
+        ),
     )
 
 

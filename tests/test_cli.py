@@ -11,7 +11,9 @@ from exotwin.io import read_recording
 
 def test_simulate_then_info(tmp_path, capsys):
     out = tmp_path / "run.mcap"
-    assert main(["simulate", "--out", str(out), "--speed", "1.4", "--duration", "4", "--seed", "2", "--subject", "3"]) == 0
+    assert (
+        main(["simulate", "--out", str(out), "--speed", "1.4", "--duration", "4", "--seed", "2", "--subject", "3"]) == 0
+    )
     assert "wrote" in capsys.readouterr().out
     rec = read_recording(out)
     assert len(rec) == 401 and rec.metadata["subject"]["index"] == 3
@@ -27,7 +29,11 @@ def test_simulate_options(tmp_path, capsys):
             "--rate", "200", "--no-noise"]  # fmt: skip
     assert main(args) == 0
     rec = read_recording(out)
-    assert rec.rate_hz == pytest.approx(200.0) and rec.metadata["terrain"] == "incline:5" and rec.metadata["noise"] is False
+    assert (
+        rec.rate_hz == pytest.approx(200.0)
+        and rec.metadata["terrain"] == "incline:5"
+        and rec.metadata["noise"] is False
+    )
     assert main(["simulate", "--out", str(tmp_path / "n.mcap"), "--no-exo", "--duration", "1"]) == 0
     assert main(["info", str(tmp_path / "n.mcap"), "--json"]) == 0
     assert '"exo": false' in capsys.readouterr().out

@@ -83,14 +83,18 @@ def test_stopping_returns_to_standing_and_restarts():
     assert hip_range_of_motion_deg(tr.human_angle_rad[walking, 1]) > 30
 
 
-@pytest.mark.parametrize("terrain,expect_peak_deg", [(Terrain("incline", np.deg2rad(10)), 38), (Terrain("stairs-up"), 55)])
+@pytest.mark.parametrize(
+    "terrain,expect_peak_deg", [(Terrain("incline", np.deg2rad(10)), 38), (Terrain("stairs-up"), 55)]
+)
 def test_terrain_raises_hip_flexion(terrain, expect_peak_deg):
     plan = GaitPlanner(Subject(), "walk", terrain, SpeedSchedule.constant(1.0), 5.0).evaluate(np.arange(1.0, 4.0, 0.01))
     assert np.rad2deg(plan.q[:, 6].max()) > expect_peak_deg
 
 
 def test_running_and_sit_to_stand_plans():
-    run = GaitPlanner(Subject(), "run", schedule=SpeedSchedule.constant(3.0), duration_s=4.0).evaluate(np.arange(1, 3, 0.005))
+    run = GaitPlanner(Subject(), "run", schedule=SpeedSchedule.constant(3.0), duration_s=4.0).evaluate(
+        np.arange(1, 3, 0.005)
+    )
     rom = np.rad2deg(np.ptp(run.q[:, 6]))
     assert 45 <= rom <= 65
     sts = GaitPlanner(Subject(), "sit-to-stand", duration_s=9.0).evaluate(np.arange(0, 8, 0.01))
@@ -107,7 +111,13 @@ def test_population_is_seeded_and_varied():
 
 @pytest.mark.parametrize(
     "text,match",
-    [("0:1.0,abc", "cannot parse"), ("5:1.0", "start at t = 0"), ("0:1,0:2", "increase"), ("0:-1", "outside"), ("0:30", "outside")],
+    [
+        ("0:1.0,abc", "cannot parse"),
+        ("5:1.0", "start at t = 0"),
+        ("0:1,0:2", "increase"),
+        ("0:-1", "outside"),
+        ("0:30", "outside"),
+    ],
 )
 def test_bad_schedules_name_the_fix(text, match):
     with pytest.raises(ConfigError, match=match):

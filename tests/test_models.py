@@ -26,7 +26,7 @@ def test_model_folder_has_required_files(folder):
         assert (d / name).is_file(), f"models/{folder} lacks {name}"
 
 
-def test_exo_inertia_about_motor_axis_is_the_papers_M(exo_model):
+def test_exo_inertia_about_motor_axis_is_the_papers_m(exo_model):
     d = mujoco.MjData(exo_model)
     d.qpos[:] = 0.0
     mujoco.mj_forward(exo_model, d)
@@ -37,7 +37,7 @@ def test_exo_inertia_about_motor_axis_is_the_papers_M(exo_model):
 
 
 @pytest.mark.parametrize("q", [np.pi / 2, np.pi / 3, -0.4, 1.9])
-def test_exo_gravity_torque_is_the_papers_G(exo_model, q):
+def test_exo_gravity_torque_is_the_papers_g(exo_model, q):
     d = mujoco.MjData(exo_model)
     d.qpos[:] = [q, -q / 2]
     d.qvel[:] = 0.0
@@ -96,7 +96,8 @@ def test_every_named_element_exists():
     model = compile_scene(build_scene())
     names = {
         mujoco.mjtObj.mjOBJ_SITE: [f"human/hip_exo/imu_{n}" for n in ("thigh_left", "thigh_right", "torso")]
-        + [f"human/hip_exo/cuff_{s}" for s in ("left", "right")] + [f"human/strap_{s}" for s in ("left", "right")],
+        + [f"human/hip_exo/cuff_{s}" for s in ("left", "right")]
+        + [f"human/strap_{s}" for s in ("left", "right")],
         mujoco.mjtObj.mjOBJ_JOINT: [f"human/hip_exo/hip_{s}" for s in ("left", "right")]
         + [f"human/{j}_{s}" for j in ("hip", "knee", "ankle") for s in ("left", "right")],
         mujoco.mjtObj.mjOBJ_ACTUATOR: [f"human/hip_exo/hip_{s}" for s in ("left", "right")],

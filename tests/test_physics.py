@@ -40,7 +40,9 @@ def test_tick_by_tick_equals_block_rollout():
     block.reset()
     trace = block.run_zero_torque(250)
     for field in ("accel_imu_m_s2", "motor_angle_rad", "human_torque_nm", "interaction_torque_nm", "time_s"):
-        np.testing.assert_array_equal(np.array([getattr(s, field) for s in samples]), getattr(trace, field), err_msg=field)
+        np.testing.assert_array_equal(
+            np.array([getattr(s, field) for s in samples]), getattr(trace, field), err_msg=field
+        )
 
 
 def test_interaction_torque_zero_when_relaxed_and_signed_when_loaded():
@@ -83,7 +85,12 @@ def test_assistance_reduces_the_persons_hip_effort():
         vel = prev.human_velocity_rad_s[:2] if prev is not None else np.zeros(2)
         torque = np.clip(3.0 * vel, -6.0, 6.0)  # push along the motion
         assisted.append(twin.step(*torque))
-    effort = np.mean(np.abs(np.array([s.human_torque_nm[:2] for s in assisted[200:]]) * np.array([s.human_velocity_rad_s[:2] for s in assisted[200:]])))
+    effort = np.mean(
+        np.abs(
+            np.array([s.human_torque_nm[:2] for s in assisted[200:]])
+            * np.array([s.human_velocity_rad_s[:2] for s in assisted[200:]])
+        )
+    )
     base_effort = np.mean(np.abs(base.human_torque_nm[201:601, :2] * base.human_velocity_rad_s[201:601, :2]))
     assert effort < 0.95 * base_effort
 

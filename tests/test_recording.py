@@ -63,8 +63,12 @@ def test_a_ros2_tool_decodes_the_same_values(recorded):
     imu = seen["/imu/thigh_right"][123]
     assert imu.header.frame_id == "imu_thigh_right"
     assert imu.orientation_covariance[0] == -1.0  # REP-145: orientation unknown
-    np.testing.assert_array_equal([imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z], tr.accel_imu_m_s2[123, 1])
-    np.testing.assert_array_equal([imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z], tr.gyro_imu_rad_s[123, 1])
+    np.testing.assert_array_equal(
+        [imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z], tr.accel_imu_m_s2[123, 1]
+    )
+    np.testing.assert_array_equal(
+        [imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z], tr.gyro_imu_rad_s[123, 1]
+    )
     js = seen["/exo/joint_states"][200]
     assert list(js.name) == ["hip_left", "hip_right"]
     np.testing.assert_array_equal(js.position, tr.motor_angle_rad[200])
@@ -146,7 +150,7 @@ def test_bad_files_give_clear_errors(tmp_path):
     junk.write_bytes(b"not an mcap file at all")
     with pytest.raises(RecordingError, match="not an MCAP"):
         read_recording(junk)
-    with pytest.raises(RecordingError, match="end in .mcap"):
+    with pytest.raises(RecordingError, match=r"end in \.mcap"):
         Recorder(tmp_path / "x.bag")
     empty = tmp_path / "empty.mcap"
     Recorder(empty, topics=("/imu/torso",)).close()

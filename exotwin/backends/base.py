@@ -86,7 +86,9 @@ class Backend(abc.ABC):
         """
         self._check_open()
         if not isinstance(command, TorqueCommand):
-            raise ContractError(f"command() takes a TorqueCommand, got {type(command).__name__}; wrap torques as TorqueCommand(left_nm, right_nm)")
+            raise ContractError(
+                f"command() takes a TorqueCommand, got {type(command).__name__}; wrap torques as TorqueCommand(left_nm, right_nm)"
+            )
         self._send(command)
         self._last_sent = command
 

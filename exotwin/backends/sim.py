@@ -14,7 +14,7 @@ def observation_from_sample(sample: TwinSample) -> Observation:
     """The Observation a controller sees from one twin sample (sensed values only)."""
     a, g = sample.accel_imu_m_s2, sample.gyro_imu_rad_s
     q, qd, tau = sample.motor_angle_rad, sample.motor_velocity_rad_s, sample.motor_torque_nm
-    imus = [ImuReading(tuple(a[i]), tuple(g[i])) for i in range(3)]  # type: ignore[arg-type]
+    imus = [ImuReading(tuple(a[i]), tuple(g[i])) for i in range(3)]
     return Observation(
         time_s=sample.time_s,
         thigh_left=imus[0],

@@ -69,9 +69,7 @@ class Terrain:
 
     def __post_init__(self) -> None:
         if self.kind not in ("level", "incline", "stairs-up", "stairs-down"):
-            raise ConfigError(
-                f"unknown terrain {self.kind!r}: use level, incline:DEG, stairs-up or stairs-down"
-            )
+            raise ConfigError(f"unknown terrain {self.kind!r}: use level, incline:DEG, stairs-up or stairs-down")
         if abs(self.incline_rad) > np.deg2rad(25.0):
             raise ConfigError(f"incline {np.rad2deg(self.incline_rad):.1f} deg is outside -25..25 deg")
 
@@ -245,7 +243,9 @@ class GaitPlanner:
         return (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * m1
 
     # -- joint angles ------------------------------------------------------------------------
-    def _leg(self, phi: FloatArray, t: FloatArray, side: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    def _leg(
+        self, phi: FloatArray, t: FloatArray, side: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Hip, knee, ankle angle (rad) and template phase psi of one leg at cycle count phi."""
         task = self._cycle_task
         v = self.schedule.speed(t)
@@ -262,7 +262,11 @@ class GaitPlanner:
             hip_scale, knee_scale = (vref / 3.0) ** 0.2, (vref / 3.0) ** 0.15
         else:
             hip_scale = knee_scale = np.ones_like(vref)
-        amp = self.subject.rom_scale * (1.0 + side * self.subject.asymmetry / 2) * (1.0 + _cosine_interp(self._amp_eps, t))
+        amp = (
+            self.subject.rom_scale
+            * (1.0 + side * self.subject.asymmetry / 2)
+            * (1.0 + _cosine_interp(self._amp_eps, t))
+        )
         th, tk, ta = template(task, "hip"), template(task, "knee"), template(task, "ankle")
         basis = fourier_basis(psi)
         hip = th.mean_rad + amp * hip_scale * (th.at(basis) - th.mean_rad)
@@ -346,11 +350,12 @@ class GaitPlanner:
     def evaluate(self, t: FloatArray) -> GaitPlan:
         """The plan with its derivatives at times `t` (N,), s."""
         t = np.asarray(t, dtype=float)
+        n = t.shape[0]
         tm = np.maximum(t - _H, 0.0)
         tp = t + _H
-        q, phase, grf = self.positions(t)
-        qm, _, _ = self.positions(tm)
-        qp, _, _ = self.positions(tp)
+        q_all, phase_all, grf_all = self.positions(np.concatenate([t, tm, tp]))  # one pass: less overhead
+        q, qm, qp = q_all[:n], q_all[n : 2 * n], q_all[2 * n :]
+        phase, grf = phase_all[:n], grf_all[:n]
         hm = (t - tm)[:, None]
         qd = (qp - qm) / (hm + _H)
         qdd = 2.0 * ((qp - q) / _H - (q - qm) / np.where(hm > 0, hm, 1.0)) / (hm + _H)

@@ -3,4 +3,13 @@
 from exotwin.io.csv_log import MotorLog, read_motor_csv, write_motor_csv
 from exotwin.io.mcap_io import TOPICS, Recorder, Recording, read_recording, recording_summary
 
-__all__ = ["TOPICS", "MotorLog", "Recorder", "Recording", "read_motor_csv", "read_recording", "recording_summary", "write_motor_csv"]
+__all__ = [
+    "TOPICS",
+    "MotorLog",
+    "Recorder",
+    "Recording",
+    "read_motor_csv",
+    "read_recording",
+    "recording_summary",
+    "write_motor_csv",
+]

@@ -41,7 +41,15 @@ from mcap.writer import CompressionType, Writer
 
 from exotwin import __version__
 from exotwin.errors import RecordingError
-from exotwin.io.ros2 import IMU_DEF, JOINT_STATE_DEF, CdrLayout, encode_imu, encode_joint_state, imu_layout, joint_state_layout
+from exotwin.io.ros2 import (
+    IMU_DEF,
+    JOINT_STATE_DEF,
+    CdrLayout,
+    encode_imu,
+    encode_joint_state,
+    imu_layout,
+    joint_state_layout,
+)
 from exotwin.types import IMU_NAMES, features_from_arrays
 
 __all__ = ["TOPICS", "Recorder", "Recording", "read_recording", "recording_summary"]
@@ -103,7 +111,9 @@ class Recorder:
         self._writer.start(profile="ros2", library=f"exotwin {__version__}")
         meta = {"exotwin_version": __version__, **(metadata or {})}
         self._writer.add_metadata("exotwin", {k: json.dumps(v) for k, v in meta.items()})
-        schema_ids = {name: self._writer.register_schema(name, "ros2msg", text.encode()) for name, text in _DEFS.items()}
+        schema_ids = {
+            name: self._writer.register_schema(name, "ros2msg", text.encode()) for name, text in _DEFS.items()
+        }
         self._channels: dict[str, int] = {}
         for topic in topics or tuple(TOPICS):
             if topic not in TOPICS:
@@ -161,13 +171,21 @@ class Recorder:
                 for k, name in enumerate(IMU_NAMES):
                     self.write_imu(stamp, name, trace.accel_imu_m_s2[i, k], trace.gyro_imu_rad_s[i, k])
                 self.write_joints(
-                    "/exo/joint_states", stamp, trace.motor_angle_rad[i], trace.motor_velocity_rad_s[i], trace.motor_torque_nm[i]
+                    "/exo/joint_states",
+                    stamp,
+                    trace.motor_angle_rad[i],
+                    trace.motor_velocity_rad_s[i],
+                    trace.motor_torque_nm[i],
                 )
                 if command_nm is not None and self.has("/exo/torque_command"):
                     self.write_joints("/exo/torque_command", stamp, effort=command_nm[i])
                 self.write_joints("/exo/interaction", stamp, effort=trace.interaction_torque_nm[i])
             self.write_joints(
-                "/human/joint_states", stamp, trace.human_angle_rad[i], trace.human_velocity_rad_s[i], trace.human_torque_nm[i]
+                "/human/joint_states",
+                stamp,
+                trace.human_angle_rad[i],
+                trace.human_velocity_rad_s[i],
+                trace.human_torque_nm[i],
             )
             self.write_joints("/gait/phase", stamp, position=trace.phase[i])
             self.end_tick()
@@ -252,7 +270,9 @@ def _decode_uniform(
         return None
     idx = (offsets + 31)[:, None] + np.arange(layout.size)
     raw = chunk[idx]
-    if not np.array_equal(raw[:, 12:16], np.broadcast_to(np.frombuffer(layout.template[12:16], np.uint8), (len(offsets), 4))):
+    if not np.array_equal(
+        raw[:, 12:16], np.broadcast_to(np.frombuffer(layout.template[12:16], np.uint8), (len(offsets), 4))
+    ):
         return None
     return layout.decode(raw)
 
@@ -267,7 +287,9 @@ def _decode_generic(data: list[bytes], schema: str, definition: str, topic: str)
         msg = decode(raw)
         out["stamp_ns"].append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
         if schema.endswith("Imu"):
-            out.setdefault("angular_velocity", []).append([msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z])
+            out.setdefault("angular_velocity", []).append(
+                [msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z]
+            )
             out.setdefault("linear_acceleration", []).append(
                 [msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z]
             )
@@ -357,7 +379,7 @@ def _parse(p: Path, buf: bytes, size: int) -> Recording:
             if decoded is None:
                 data = []
                 for o in np.sort(offsets).tolist():
-                    (n,) = struct.unpack_from("<Q", chunk, o + 1)
+                    (n,) = struct.unpack_from("<Q", chunk.data, o + 1)
                     data.append(bytes(chunk[o + 31 : o + 9 + n]))
                 schema_id = next(k for k, v in schemas.items() if v[0] == ch.schema)
                 decoded = _decode_generic(data, ch.schema, schemas[schema_id][1], ch.topic)
@@ -405,7 +427,9 @@ def _parse(p: Path, buf: bytes, size: int) -> Recording:
             ch = channels.get(cid)
             if ch is not None and ch.topic in TOPICS:
                 data = np.frombuffer(buf, np.uint8, count=length - 22, offset=body + 22)
-                decoded = TOPICS[ch.topic].layout.decode(data[None]) if data.size == TOPICS[ch.topic].layout.size else None
+                decoded = (
+                    TOPICS[ch.topic].layout.decode(data[None]) if data.size == TOPICS[ch.topic].layout.size else None
+                )
                 if decoded is not None:
                     ch.pieces.append(decoded)
         elif op in (_OP_DATA_END, _OP_FOOTER):
@@ -437,6 +461,11 @@ def _walk_chunk(
     return {k: np.asarray(v, dtype=np.int64) for k, v in offsets.items()}
 
 
+def _present(a: FloatArray | None) -> FloatArray:
+    assert a is not None
+    return a
+
+
 def _assemble(p: Path, channels: dict[int, _Channel], metadata: dict[str, Any], truncated: bool) -> Recording:
     by_topic: dict[str, dict[str, FloatArray]] = {}
     for ch in channels.values():
@@ -464,8 +493,8 @@ def _assemble(p: Path, channels: dict[int, _Channel], metadata: dict[str, Any], 
 
     features = angle = vel = torque = None
     if base_topic == "/exo/joint_states" and all(IMU_TOPICS[n] in by_topic for n in IMU_NAMES):
-        acc = np.stack([aligned(IMU_TOPICS[n], "linear_acceleration", 3) for n in IMU_NAMES], axis=1)  # type: ignore[arg-type]
-        gyr = np.stack([aligned(IMU_TOPICS[n], "angular_velocity", 3) for n in IMU_NAMES], axis=1)  # type: ignore[arg-type]
+        acc = np.stack([_present(aligned(IMU_TOPICS[n], "linear_acceleration", 3)) for n in IMU_NAMES], axis=1)
+        gyr = np.stack([_present(aligned(IMU_TOPICS[n], "angular_velocity", 3)) for n in IMU_NAMES], axis=1)
         features = features_from_arrays(acc, gyr, by_topic[base_topic]["position"])
     if base_topic == "/exo/joint_states":
         angle = by_topic[base_topic]["position"]

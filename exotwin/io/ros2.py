@@ -16,7 +16,18 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["IMU_DEF", "JOINT_FIELDS", "JOINT_STATE_DEF", "CdrLayout", "encode_imu", "encode_joint_state", "imu_layout", "joint_state_layout"]
+Floats = Sequence[float] | npt.NDArray[np.float64]
+
+__all__ = [
+    "IMU_DEF",
+    "JOINT_FIELDS",
+    "JOINT_STATE_DEF",
+    "CdrLayout",
+    "encode_imu",
+    "encode_joint_state",
+    "imu_layout",
+    "joint_state_layout",
+]
 
 _SEP = "=" * 80 + "\n"
 _TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
@@ -30,13 +41,21 @@ IMU_DEF = (
     "float64[9] angular_velocity_covariance\n"
     "geometry_msgs/Vector3 linear_acceleration\n"
     "float64[9] linear_acceleration_covariance\n"
-    + _SEP + _HEADER + _SEP + _TIME + _SEP
+    + _SEP
+    + _HEADER
+    + _SEP
+    + _TIME
+    + _SEP
     + "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
-    + _SEP + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+    + _SEP
+    + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
 )
 JOINT_STATE_DEF = (
     "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n"
-    + _SEP + _HEADER + _SEP + _TIME
+    + _SEP
+    + _HEADER
+    + _SEP
+    + _TIME
 )
 
 
@@ -145,7 +164,7 @@ def _stamp(layout: CdrLayout, stamp_ns: int) -> bytearray:
 _NO_ORIENTATION = struct.pack("<4d", 0.0, 0.0, 0.0, 1.0) + struct.pack("<9d", -1.0, *([0.0] * 8))
 
 
-def encode_imu(layout: CdrLayout, stamp_ns: int, gyro_rad_s: Sequence[float], accel_m_s2: Sequence[float]) -> bytes:
+def encode_imu(layout: CdrLayout, stamp_ns: int, gyro_rad_s: Floats, accel_m_s2: Floats) -> bytes:
     """Encode an Imu message (orientation marked unknown, covariances unknown = 0)."""
     msg = _stamp(layout, stamp_ns)
     at = layout.blocks["orientation"][0]
@@ -158,9 +177,9 @@ def encode_imu(layout: CdrLayout, stamp_ns: int, gyro_rad_s: Sequence[float], ac
 def encode_joint_state(
     layout: CdrLayout,
     stamp_ns: int,
-    position: Sequence[float] | None = None,
-    velocity: Sequence[float] | None = None,
-    effort: Sequence[float] | None = None,
+    position: Floats | None = None,
+    velocity: Floats | None = None,
+    effort: Floats | None = None,
 ) -> bytes:
     """Encode a JointState with the layout's fields (each given field must have one value
     per joint; fields the layout leaves empty must be None)."""

@@ -18,17 +18,17 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import warnings  # noqa: E402
+import warnings
 
-import mujoco  # noqa: E402
+import mujoco
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
-    from dm_control import mjcf  # noqa: E402
+    from dm_control import mjcf
 
-from exotwin.errors import ConfigError, ModelError  # noqa: E402
-from exotwin.gait.planner import Terrain  # noqa: E402
-from exotwin.gait.subject import Subject  # noqa: E402
+from exotwin.errors import ConfigError, ModelError
+from exotwin.gait.planner import Terrain
+from exotwin.gait.subject import Subject
 
 __all__ = ["EXO_PREFIX", "MODELS_DIR", "CouplingParams", "build_scene", "compile_scene", "human_model", "scale_human"]
 
@@ -180,6 +180,7 @@ def build_scene(
             person.sensor.add("tendonpos", name=f"cuff_{side}_pos", tendon=tendon)
             person.sensor.add("tendonvel", name=f"cuff_{side}_vel", tendon=tendon)
     arena.attach(person)
+    arena.option.flag.contact = "disable"  # nothing collides in the twin (see models/scenes/README.md)
     return arena
 
 

@@ -85,7 +85,6 @@ class EncoderModel:
     torque_range_nm: float = 18.0
 
 
-
 @dataclass(frozen=True)
 class SensorConfig:
     """All sensor models of the twin.

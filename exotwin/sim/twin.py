@@ -156,7 +156,8 @@ class TwinTrace:
 
     def sample(self, i: int) -> TwinSample:
         """Row `i` as a TwinSample."""
-        return TwinSample(**{k: (float(v[i]) if k in ("time_s", "speed_m_s") else v[i]) for k, v in vars(self).items()})
+        fields = {k: (float(v[i]) if k in ("time_s", "speed_m_s") else v[i]) for k, v in vars(self).items()}
+        return TwinSample(**fields)  # type: ignore[arg-type]
 
     @staticmethod
     def from_samples(samples: list[TwinSample]) -> TwinTrace:
@@ -167,6 +168,16 @@ class TwinTrace:
     def concatenate(traces: list[TwinTrace]) -> TwinTrace:
         """Join traces in time order."""
         return TwinTrace(**{k: np.concatenate([vars(t)[k] for t in traces]) for k in vars(traces[0])})
+
+
+def _limit_one(torque_nm: float, velocity_rad_s: float, limit_nm: float) -> float:
+    """AK80-9 output torque limit: +-limit, and when motoring (torque and velocity of one sign)
+    the torque-speed line limit * (1 - |v| / 60 rad/s); braking is not derated."""
+    out = min(max(torque_nm, -limit_nm), limit_nm)
+    if out * velocity_rad_s > 0.0:
+        cap = limit_nm * max(1.0 - abs(velocity_rad_s) / AK80_9_NO_LOAD_SPEED_RAD_S, 0.0)
+        out = min(abs(out), cap) * (1.0 if out > 0 else -1.0)
+    return out
 
 
 class Twin:
@@ -200,6 +211,7 @@ class Twin:
         self._nstate = mujoco.mj_stateSize(m, self._state_spec)
         self._ncontrol = mujoco.mj_stateSize(m, self._control_spec)
         self._roller = rollout.Rollout(nthread=0)
+        self._buffers: dict[tuple[str, int], FloatArray] = {}
         self._state = np.zeros((1, self._nstate))
         self._tick = 0
         self._block_start = -1
@@ -300,7 +312,10 @@ class Twin:
                 mujoco.mj_jac(m, d, jac, None, cop, body)
                 tau -= force @ jac
                 wrench[r, k, :3] = force
-                wrench[r, k, 3:] = np.cross(cop - d.xipos[body], force)
+                arm = cop - d.xipos[body]  # torque about the foot's COM (np.cross is slow here)
+                wrench[r, k, 3] = arm[1] * force[2] - arm[2] * force[1]
+                wrench[r, k, 4] = arm[2] * force[0] - arm[0] * force[2]
+                wrench[r, k, 5] = arm[0] * force[1] - arm[1] * force[0]
             out[r] = tau[self._plan_dof]
         return out, wrench
 
@@ -378,7 +393,10 @@ class Twin:
         if not np.all(np.isfinite(cmd)):
             raise ConfigError(f"motor torque must be finite, got {cmd.tolist()}")
         if self.config.exo:
-            cmd = self._limit(cmd, self._state[0, 1 + self.model.nq + self._exo_dof])
+            velocity = self._state[0, 1 + self.model.nq + self._exo_dof]
+            cmd = np.array(
+                [_limit_one(float(c), float(v), self.torque_limit_nm) for c, v in zip(cmd, velocity, strict=True)]
+            )
         self._tick += 1
         return self._advance((self._tick - 1) * self._n + 1, self._n, cmd).sample(0)
 
@@ -406,11 +424,10 @@ class Twin:
             raise ConfigError("call reset() before stepping the twin")
 
     def _limit(self, cmd: FloatArray, velocity: FloatArray) -> FloatArray:
-        lim = self.torque_limit_nm
-        out = np.minimum(np.maximum(cmd, -lim), lim)
-        cap = lim * np.maximum(1.0 - np.abs(velocity) / AK80_9_NO_LOAD_SPEED_RAD_S, 0.0)
-        motoring = out * velocity > 0
-        return np.where(motoring, np.sign(out) * np.minimum(np.abs(out), cap), out)
+        """The actuator limits applied to commands `cmd` at velocities `velocity` (arrays)."""
+        return np.array(
+            [_limit_one(float(c), float(v), self.torque_limit_nm) for c, v in zip(cmd, velocity, strict=True)]
+        )
 
     def _advance(self, first_step: int, count: int, cmd: FloatArray) -> TwinTrace:
         """Roll out `count` physics steps with exo command `cmd`; sample every n-th step."""
@@ -426,13 +443,21 @@ class Twin:
             skip_checks=True,
             nstep=count,
             initial_warmstart=self._warmstart,
-            state=np.empty((1, count, self._nstate)),
-            sensordata=np.empty((1, count, self.model.nsensordata)),
+            state=self._buffer("state", count, self._nstate),
+            sensordata=self._buffer("sensordata", count, self.model.nsensordata),
         )
-        self._state = state[:, -1].copy()
+        self._state = state[:, -1].copy()  # the buffer is reused by the next rollout
         self._warmstart = self.data.qacc_warmstart[None].copy()
         rows = np.arange(count - 1, count, self._n) if count == 1 else np.arange(self._n - 1, count, self._n)
         return self._trace(sensordata[0, rows], plan, row0 + rows)
+
+    def _buffer(self, name: str, count: int, width: int) -> FloatArray:
+        """Reused rollout output arrays (allocation per tick is measurable at 100 Hz)."""
+        key = (name, count)
+        buf = self._buffers.get(key)
+        if buf is None:
+            buf = self._buffers[key] = np.empty((1, count, width))
+        return buf
 
     def _trace(self, sd: FloatArray, plan: GaitPlan, rows: npt.NDArray[np.int64]) -> TwinTrace:
         t = sd.shape[0]
