@@ -102,6 +102,54 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _estimator_config(args: argparse.Namespace) -> Any:
+    from exotwin.dynamics import ExoParams
+    from exotwin.estimate import EstimatorConfig
+
+    est = {k: v for k, v in (("window", args.window), ("cq", args.cq), ("cv", args.cv), ("cp", args.cp), ("ca", args.ca),
+                             ("integrator", args.integrator)) if v is not None}  # fmt: skip
+    par = {k: v for k, v in (("inertia_kg_m2", args.inertia), ("gravity_nm", args.gravity), ("gravity_sign", args.gravity_sign),
+                             ("k1_nms_rad", args.k1), ("t0_nm", args.t0)) if v is not None}  # fmt: skip
+    if args.params is not None:
+        return EstimatorConfig.from_toml(args.params, params=par, **est)
+    return EstimatorConfig(params=ExoParams(**par), **est)
+
+
+def _cmd_estimate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from exotwin.estimate import estimate_labels
+    from exotwin.io import MotorLog, read_motor_csv, read_recording
+    from exotwin.io.mcap_io import copy_with_labels
+
+    src, dst = Path(args.input), Path(args.out)
+    for p in (src, dst):
+        if p.suffix not in (".mcap", ".csv"):
+            raise ConfigError(f"{p}: estimate reads and writes .mcap or .csv files")
+    cfg = _estimator_config(args)
+    if src.suffix == ".mcap":
+        rec = read_recording(src)
+        if rec.motor_angle_rad is None or rec.motor_velocity_rad_s is None:
+            raise ConfigError(f"{src} has no /exo/joint_states: nothing to label")
+        log = MotorLog(rec.time_s, rec.motor_angle_rad, rec.motor_velocity_rad_s)
+    else:
+        log = read_motor_csv(src)
+    result = estimate_labels(log.time_s, log.angle_rad, log.velocity_rad_s, cfg, solver=args.solver, repair=args.repair, progress=None)
+    if dst.suffix == ".mcap":
+        if src.suffix != ".mcap":
+            raise ConfigError("MCAP output needs an MCAP input (it is a labelled copy of the recording); write .csv instead")
+        copy_with_labels(src, dst, result.time_s, result.torque_nm)
+    else:
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        np.savetxt(dst, np.column_stack([result.time_s, result.torque_nm]), delimiter=",",
+                   header="time_s,tau_left_nm,tau_right_nm", comments="", fmt="%.9g")  # fmt: skip
+    print(
+        f"labelled {src} -> {dst}: {result.windows} windows in {result.seconds:.2f} s "
+        f"({result.windows_per_s:,.0f} windows/s), max |label| {np.max(np.abs(result.torque_nm)):.3f} N·m"
+    )
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from exotwin.demo import run_demo
 
@@ -132,6 +180,25 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("file", help="a .mcap recording")
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
     info.set_defaults(func=_cmd_info)
+
+    est = sub.add_parser("estimate", help="torque labels from motor angles and velocities (paper Eq. 6)")
+    est.add_argument("input", help="a .mcap recording or a motor .csv (time_s,q_left_rad,q_right_rad[,qd_left_rad_s,qd_right_rad_s])")
+    est.add_argument("--out", required=True, help=".mcap (a copy with /exo/torque_label) or .csv (time_s,tau_left_nm,tau_right_nm)")
+    est.add_argument("--window", type=int, default=None, help="window length L, steps (default 25)")
+    est.add_argument("--cq", type=float, default=None, help="angle error weight (default 10)")
+    est.add_argument("--cv", type=float, default=None, help="velocity error weight (default 0.1)")
+    est.add_argument("--cp", type=float, default=None, help="terminal error weight (default 10)")
+    est.add_argument("--ca", type=float, default=None, help="torque weight (default 0.5)")
+    est.add_argument("--inertia", type=float, default=None, help="M, kg·m² (default 0.0156)")
+    est.add_argument("--gravity", type=float, default=None, help="G amplitude, N·m (default 0.879)")
+    est.add_argument("--gravity-sign", type=float, default=None, choices=(1.0, -1.0), help="+1 restoring (Eq. 1), -1 as printed in Eq. 4")
+    est.add_argument("--k1", type=float, default=None, help="K1, N·m·s/rad (default 3)")
+    est.add_argument("--t0", type=float, default=None, help="T0, N·m (default 0)")
+    est.add_argument("--integrator", default=None, help="euler | semi-implicit | rk4 (default rk4)")
+    est.add_argument("--solver", default="fast", help="fast (default) | reference (IPOPT, slow)")
+    est.add_argument("--params", default=None, help="a TOML file with [estimator] and [params] tables")
+    est.add_argument("--repair", action="store_true", help="resample non-uniform times, drop duplicate times")
+    est.set_defaults(func=_cmd_estimate)
 
     demo = sub.add_parser("demo", help="the end-to-end demo on built-in defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")

@@ -545,3 +545,39 @@ def recording_summary(rec: Recording) -> dict[str, Any]:
     if angles is not None:
         out["hip_range_deg"] = [hip_range_of_motion_deg(angles[:, 0]), hip_range_of_motion_deg(angles[:, 1])]
     return out
+
+
+def copy_with_labels(src: str | os.PathLike[str], dst: str | os.PathLike[str], time_s: FloatArray, label_nm: FloatArray) -> int:
+    """Copy a recording and add `/exo/torque_label` (JointState effort = label, N·m) at the
+    given times. Any existing label channel is replaced. Returns the number of labels written.
+
+    Raises:
+        RecordingError: the source cannot be read or the destination written.
+    """
+    from mcap.reader import make_reader
+
+    src_p, dst_p = Path(src), Path(dst)
+    if src_p.resolve() == dst_p.resolve():
+        raise RecordingError("write the labelled copy to a new file (--out must differ from the input)")
+    meta: dict[str, Any] = {}
+    with open(src_p, "rb") as f:
+        reader = make_reader(f)
+        for m in reader.iter_metadata():
+            if m.name == "exotwin":
+                meta = {k: json.loads(v) for k, v in m.metadata.items()}
+    meta["labelled"] = True
+    topics = [t for t in TOPICS if t != "/exo/torque_label"]
+    with open(src_p, "rb") as f, Recorder(dst_p, meta, topics=(*topics, "/exo/torque_label")) as rec:
+        reader = make_reader(f)
+        present: set[str] = set()
+        for _schema, channel, message in reader.iter_messages(log_time_order=True):
+            if channel.topic == "/exo/torque_label":
+                continue
+            if channel.topic not in rec._channels:
+                continue  # topics exotwin does not know are not carried over
+            present.add(channel.topic)
+            rec._writer.add_message(rec._channels[channel.topic], message.log_time, message.data, message.publish_time, message.sequence)
+        stamps = np.round(np.asarray(time_s) * 1e9).astype(np.int64)
+        for stamp, lab in zip(stamps.tolist(), np.asarray(label_nm), strict=True):
+            rec.write_joints("/exo/torque_label", stamp, effort=lab)
+    return len(stamps)
