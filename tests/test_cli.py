@@ -81,3 +81,54 @@ def test_demo_quick_end_to_end(tmp_path, capsys):
     assert "walk_1.4" in text and "exotwin info" in text
     assert (tmp_path / "demo" / "walk_1.0.mcap").is_file()
     assert (tmp_path / "demo" / "hip_angle_vs_phase.png").stat().st_size > 10_000
+
+
+def test_estimate_mcap_and_csv(tmp_path, capsys):
+    rec_path = tmp_path / "walk.mcap"
+    assert main(["simulate", "--out", str(rec_path), "--duration", "3"]) == 0
+    out = tmp_path / "labelled.mcap"
+    assert main(["estimate", str(rec_path), "--out", str(out), "--window", "20"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "windows/s" in line and "max |label|" in line
+    rec = read_recording(out)
+    assert rec.topics["/exo/torque_label"] == 301 - 20
+    assert rec.topics["/imu/torso"] == 301  # everything else is copied
+    import numpy as np
+
+    from exotwin.estimate import EstimatorConfig, estimate_labels
+    from exotwin.io import MotorLog, read_motor_csv, write_motor_csv
+
+    expect = estimate_labels(rec.time_s, rec.motor_angle_rad, rec.motor_velocity_rad_s, EstimatorConfig(window=20))
+    np.testing.assert_allclose(rec.label_nm[:281], expect.torque_nm, atol=1e-12)
+    assert np.all(np.isnan(rec.label_nm[281:]))
+    csv_in = tmp_path / "motors.csv"
+    write_motor_csv(csv_in, MotorLog(rec.time_s, rec.motor_angle_rad, rec.motor_velocity_rad_s))
+    params = tmp_path / "p.toml"
+    params.write_text("[estimator]\nwindow = 20\n[params]\nk1_nms_rad = 3.0\n")
+    csv_out = tmp_path / "labels.csv"
+    assert main(["estimate", str(csv_in), "--out", str(csv_out), "--params", str(params)]) == 0
+    table = np.loadtxt(csv_out, delimiter=",", skiprows=1)
+    assert open(csv_out).readline().strip() == "time_s,tau_left_nm,tau_right_nm"
+    np.testing.assert_allclose(table[:, 1:], expect.torque_nm, atol=1e-6)
+    del read_motor_csv
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--integrator", "leapfrog"], "unknown integrator"),
+        (["--window", "0"], "window"),
+        (["--ca", "0"], "ca must be > 0"),
+        (["--solver", "magic"], "unknown solver"),
+    ],
+)
+def test_estimate_bad_input(tmp_path, capsys, args, needle):
+    import numpy as np
+
+    from exotwin.io import MotorLog, write_motor_csv
+
+    t = np.arange(100) * 0.01
+    write_motor_csv(tmp_path / "m.csv", MotorLog(t, np.stack([np.sin(t), np.cos(t)], axis=1)))
+    code = main(["estimate", str(tmp_path / "m.csv"), "--out", str(tmp_path / "o.csv"), *args])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and needle in err and len(err.splitlines()) == 1, err

@@ -1,0 +1,162 @@
+"""The sliding-window estimator (paper Eq. 6): optimality, fast == reference, chunking,
+the paper's qualitative claims, bad inputs."""
+
+import numpy as np
+import pytest
+
+from exotwin.analysis import heel_strikes
+from exotwin.dynamics import INTEGRATORS, ExoParams
+from exotwin.errors import ConfigError
+from exotwin.estimate import EstimatorConfig, estimate_labels
+from exotwin.estimate.fast import solve_windows, window_cost
+from exotwin.estimate.reference import ReferenceSolver
+
+
+def _windows(trace, L, n, start=200):
+    refs = []
+    for j in range(2):
+        y = np.stack([trace.motor_angle_rad[start:, j], trace.motor_velocity_rad_s[start:, j]], axis=1)
+        refs.append(np.lib.stride_tricks.sliding_window_view(y, (L + 1, 2))[:n, 0])
+    return np.concatenate(refs)
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_fast_equals_reference_to_1e9(walks, integrator):
+    cfg = EstimatorConfig(integrator=integrator, window=15)
+    tr = walks[1.4]
+    n = 60
+    q, qd = tr.motor_angle_rad[200 : 200 + n + 15], tr.motor_velocity_rad_s[200 : 200 + n + 15]
+    ref = ReferenceSolver(cfg, 0.01).solve_series(q, qd)
+    fast = estimate_labels(tr.time_s[200 : 200 + n + 15], q, qd, cfg).torque_nm
+    assert np.max(np.abs(fast - ref)) <= 1e-9
+    assert np.max(np.abs(ref)) > 0.1  # a real signal, not zeros
+
+
+@pytest.mark.parametrize("speed", [0.6, 1.0])
+def test_fast_equals_reference_on_other_trajectories(walks, speed):
+    cfg = EstimatorConfig(window=25, params=ExoParams(gravity_sign=-1.0))
+    tr = walks[speed]
+    q, qd = tr.motor_angle_rad[300:385], tr.motor_velocity_rad_s[300:385]
+    ref = ReferenceSolver(cfg, 0.01).solve_series(q, qd)
+    fast = estimate_labels(tr.time_s[300:385], q, qd, cfg).torque_nm
+    assert np.max(np.abs(fast - ref)) <= 1e-9
+
+
+def test_reference_solution_satisfies_kkt_and_fd_gradient(walks):
+    """At the reference optimum the gradient of Eq. 6 vanishes; CasADi's gradient agrees with
+    finite differences of the independent numpy objective."""
+    cfg = EstimatorConfig(window=12)
+    tr = walks[1.0]
+    rs = ReferenceSolver(cfg, 0.01)
+    ref = _windows(tr, 12, 1, start=321)
+    p = rs.pack(ref[0], ref[1])
+    T, stats = rs.solve_window(p)
+    assert stats["success"]
+    x = T.reshape(-1, order="F")
+    grad = rs.gradient(x, p).full().ravel()
+    assert np.max(np.abs(grad)) < 1e-9, "KKT: stationarity at the optimum"
+    rng = np.random.default_rng(5)
+    x1 = x + rng.normal(0, 0.3, x.shape)
+    g1 = rs.gradient(x1, p).full().ravel()
+
+    def numpy_cost(xv):
+        Tm = xv.reshape(2, 12, order="F")
+        return float(window_cost(cfg, 0.01, ref, Tm).sum())
+
+    eps = 1e-6
+    fd = np.array([(numpy_cost(x1 + eps * e) - numpy_cost(x1 - eps * e)) / (2 * eps) for e in np.eye(x.size)])
+    np.testing.assert_allclose(g1, fd, rtol=1e-6, atol=1e-6)
+    assert float(rs.objective(x, p)) == pytest.approx(numpy_cost(x), rel=1e-12)
+
+
+def test_fast_solver_converges_and_lowers_the_cost(walks):
+    cfg = EstimatorConfig()
+    ref = _windows(walks[1.4], 25, 200)
+    T, info = solve_windows(cfg, 0.01, ref)
+    assert info.converged and info.iterations < 20
+    T0 = np.zeros_like(T)
+    assert np.all(window_cost(cfg, 0.01, ref, T) < window_cost(cfg, 0.01, ref, T0))
+    rng = np.random.default_rng(0)
+    for _ in range(3):  # no nearby point is better
+        assert np.all(window_cost(cfg, 0.01, ref, T + rng.normal(0, 1e-3, T.shape)) >= window_cost(cfg, 0.01, ref, T))
+
+
+def test_labels_do_not_depend_on_batching_or_chunking(walks):
+    tr = walks[1.0]
+    t, q, qd = tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s
+    # each window is solved on its own; only the last bits of numpy's vectorised sin/cos can
+    # differ between batch layouts, so "the same" means to 1e-12 N·m
+    whole = estimate_labels(t, q, qd, batch=4096)
+    small = estimate_labels(t, q, qd, batch=37)
+    np.testing.assert_allclose(whole.torque_nm, small.torque_nm, rtol=0, atol=1e-12)
+    L = 25
+    cut = 400
+    first = estimate_labels(t[: cut + L], q[: cut + L], qd[: cut + L])
+    second = estimate_labels(t[cut:], q[cut:], qd[cut:])
+    np.testing.assert_allclose(np.concatenate([first.torque_nm, second.torque_nm]), whole.torque_nm, rtol=0, atol=1e-12)
+    assert len(whole.time_s) == len(t) - L and whole.time_s[0] == t[0]
+
+
+def test_paper_claims_on_level_walking(walks):
+    """Labels cross zero near the hip angle's extrema; peak |label| grows with speed (Fig. 4)."""
+    peaks = []
+    for v in (0.6, 1.0, 1.4):
+        tr = walks[v]
+        res = estimate_labels(tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s)
+        lab = res.torque_nm[:, 1]
+        q = tr.motor_angle_rad[: len(lab), 1]
+        keep = tr.time_s[: len(lab)] >= 2.0
+        peaks.append(np.percentile(np.abs(lab[keep]), 99))
+        qd = tr.motor_velocity_rad_s[: len(lab), 1]
+        extrema = np.flatnonzero(keep[1:] & (np.sign(qd[1:]) != np.sign(qd[:-1])))
+        crossings = np.flatnonzero(keep[1:] & (np.sign(lab[1:]) != np.sign(lab[:-1])))
+        assert len(extrema) >= 4
+        # each extremum of the angle has a zero crossing of the label within 0.12 s
+        gaps = np.array([np.min(np.abs(crossings - e)) for e in extrema]) * 0.01
+        assert np.median(gaps) <= 0.12, f"{v} m/s: label zero crossings are {gaps} s from the angle's extrema"
+        assert np.sign(lab[keep]).std() > 0.5  # it changes sign through the cycle
+        del q
+    assert peaks[0] < peaks[1] < peaks[2], f"peak |label| must grow with speed, got {peaks}"
+
+
+def test_missing_velocities_are_derived(walks):
+    tr = walks[1.0]
+    with_v = estimate_labels(tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s)
+    derived = estimate_labels(tr.time_s, tr.motor_angle_rad)
+    assert np.corrcoef(with_v.torque_nm[:, 0], derived.torque_nm[:, 0])[0, 1] > 0.9
+
+
+def test_bad_inputs_get_clear_errors_or_documented_repairs(walks):
+    tr = walks[1.0]
+    t, q, qd = tr.time_s[:300], tr.motor_angle_rad[:300], tr.motor_velocity_rad_s[:300]
+    with pytest.raises(ConfigError, match="look like degrees"):
+        estimate_labels(t, np.rad2deg(q), qd)
+    with pytest.raises(ConfigError, match="shorter than one window"):
+        estimate_labels(t[:20], q[:20], qd[:20])
+    dup_t = np.insert(t, 100, t[100])
+    dup_q = np.insert(q, 100, q[100], axis=0)
+    with pytest.raises(ConfigError, match="duplicate timestamps"):
+        estimate_labels(dup_t, dup_q)
+    repaired = estimate_labels(dup_t, dup_q, repair=True)
+    np.testing.assert_allclose(repaired.torque_nm, estimate_labels(t, q).torque_nm, rtol=0, atol=1e-12)
+    jitter = t + np.random.default_rng(1).uniform(-0.002, 0.002, t.shape)
+    jitter[0], jitter[-1] = t[0], t[-1]
+    with pytest.raises(ConfigError, match="not uniform"):
+        estimate_labels(jitter, q, qd)
+    resampled = estimate_labels(jitter, q, qd, repair=True)
+    assert resampled.dt_s == pytest.approx(0.01, rel=0.05) and len(resampled.torque_nm) > 200
+    gap = q.copy()
+    gap[150:160] = np.nan
+    split = estimate_labels(t, gap, qd)
+    assert len(split.torque_nm) == (150 - 25) + (300 - 160 - 25)
+    assert not np.any(np.isnan(split.torque_nm))
+    with pytest.raises(ConfigError, match="backwards"):
+        estimate_labels(t[::-1], q, qd)
+    with pytest.raises(ConfigError, match=r"\(N, 2\)"):
+        estimate_labels(t, q[:, 0], qd)
+    with pytest.raises(ConfigError, match="window"):
+        EstimatorConfig(window=0)
+    with pytest.raises(ConfigError, match="ca must be > 0"):
+        EstimatorConfig(ca=0.0)
+    with pytest.raises(ConfigError, match="unknown integrator"):
+        EstimatorConfig(integrator="leapfrog")
