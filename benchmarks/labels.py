@@ -7,7 +7,8 @@ the same simulated trajectory in the same run, with their ratios (one core).
   for every window (default IPOPT settings);
 * reference: `exotwin.estimate.reference.ReferenceSolver` (one `nlpsol` built once, IPOPT tol
   1e-13, warm-started from the previous window);
-* fast: `exotwin.estimate.estimate_labels` (Gauss-Newton + Riccati, vectorised numpy).
+* fast: `exotwin.estimate.estimate_labels` (Gauss-Newton + Riccati): the compiled C kernel
+  (default) and the pure-numpy path (vectorised over windows).
 
 Labels of the fast solver are compared with the reference's on the windows both solved.
 Goal at L = 25: fast >= 250,000 windows/s and >= 5,000x the naive approach, within 1e-9 N·m.
@@ -58,7 +59,7 @@ def naive(cfg: EstimatorConfig, q: np.ndarray, qd: np.ndarray, n: int) -> tuple[
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--windows", type=int, default=20000, help="windows for the fast solver")
+    ap.add_argument("--windows", type=int, default=30000, help="windows for the fast solver")
     ap.add_argument("--naive", type=int, default=15, help="windows for the naive approach")
     ap.add_argument("--reference", type=int, default=150, help="windows for the reference solver")
     args = ap.parse_args()
@@ -66,12 +67,18 @@ def main() -> None:
     tr = simulate(TwinConfig(schedule=SpeedSchedule.constant(1.2), duration_s=duration), progress=False)
     t, q, qd = tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s
     print(f"trajectory: {duration:g} s of simulated walking at 1.2 m/s (noisy sensors), 100 Hz, both hips")
-    print(f"{'L':>3s} {'naive win/s':>12s} {'reference win/s':>16s} {'fast win/s':>12s} {'fast/naive':>11s} {'fast/ref':>9s} {'max |fast-ref| N·m':>19s}")
+    print(f"integrator {EstimatorConfig().integrator} with {EstimatorConfig().substeps} sub-steps (the default)")
+    print(
+        f"{'L':>3s} {'naive win/s':>12s} {'reference win/s':>16s} {'numpy win/s':>12s} {'C win/s':>10s} {'C/naive':>8s} {'C/ref':>6s} {'max |fast-ref| N·m':>19s}"
+    )
     for L in (10, 25, 50):
         cfg = EstimatorConfig(window=L)
         n_fast = min(args.windows, len(t) - L)
-        fast = estimate_labels(t[: n_fast + L], q[: n_fast + L], qd[: n_fast + L], cfg, batch=8192)
+        fast = estimate_labels(t[: n_fast + L], q[: n_fast + L], qd[: n_fast + L], cfg, engine="c")
         fast_rate = fast.windows / fast.seconds
+        n_np = min(n_fast, 4000)
+        slow = estimate_labels(t[: n_np + L], q[: n_np + L], qd[: n_np + L], cfg, batch=8192, engine="numpy")
+        numpy_rate = slow.windows / slow.seconds
         rs = ReferenceSolver(cfg, 0.01)
         n_ref = args.reference
         t0 = time.perf_counter()
@@ -79,8 +86,12 @@ def main() -> None:
         ref_rate = n_ref / (time.perf_counter() - t0)
         naive_s, naive_labels = naive(cfg, q, qd, args.naive)
         naive_rate = args.naive / naive_s
-        diff = float(np.max(np.abs(fast.torque_nm[:n_ref] - ref)))
-        print(f"{L:3d} {naive_rate:12.1f} {ref_rate:16.1f} {fast_rate:12.0f} {fast_rate / naive_rate:11.0f} {fast_rate / ref_rate:9.0f} {diff:19.2e}")
+        diff = max(
+            float(np.max(np.abs(fast.torque_nm[:n_ref] - ref))), float(np.max(np.abs(slow.torque_nm[:n_ref] - ref)))
+        )
+        print(
+            f"{L:3d} {naive_rate:12.1f} {ref_rate:16.1f} {numpy_rate:12.0f} {fast_rate:10.0f} {fast_rate / naive_rate:8.0f} {fast_rate / ref_rate:6.0f} {diff:19.2e}"
+        )
         del naive_labels
     print("goal at L = 25: fast >= 250,000 windows/s, >= 5,000x naive, max |fast - reference| <= 1e-9 N·m")
 

@@ -134,10 +134,14 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         log = MotorLog(rec.time_s, rec.motor_angle_rad, rec.motor_velocity_rad_s)
     else:
         log = read_motor_csv(src)
-    result = estimate_labels(log.time_s, log.angle_rad, log.velocity_rad_s, cfg, solver=args.solver, repair=args.repair, progress=None)
+    result = estimate_labels(
+        log.time_s, log.angle_rad, log.velocity_rad_s, cfg, solver=args.solver, repair=args.repair, progress=None
+    )
     if dst.suffix == ".mcap":
         if src.suffix != ".mcap":
-            raise ConfigError("MCAP output needs an MCAP input (it is a labelled copy of the recording); write .csv instead")
+            raise ConfigError(
+                "MCAP output needs an MCAP input (it is a labelled copy of the recording); write .csv instead"
+            )
         copy_with_labels(src, dst, result.time_s, result.torque_nm)
     else:
         dst.parent.mkdir(parents=True, exist_ok=True)
@@ -182,8 +186,12 @@ def _parser() -> argparse.ArgumentParser:
     info.set_defaults(func=_cmd_info)
 
     est = sub.add_parser("estimate", help="torque labels from motor angles and velocities (paper Eq. 6)")
-    est.add_argument("input", help="a .mcap recording or a motor .csv (time_s,q_left_rad,q_right_rad[,qd_left_rad_s,qd_right_rad_s])")
-    est.add_argument("--out", required=True, help=".mcap (a copy with /exo/torque_label) or .csv (time_s,tau_left_nm,tau_right_nm)")
+    est.add_argument(
+        "input", help="a .mcap recording or a motor .csv (time_s,q_left_rad,q_right_rad[,qd_left_rad_s,qd_right_rad_s])"
+    )
+    est.add_argument(
+        "--out", required=True, help=".mcap (a copy with /exo/torque_label) or .csv (time_s,tau_left_nm,tau_right_nm)"
+    )
     est.add_argument("--window", type=int, default=None, help="window length L, steps (default 25)")
     est.add_argument("--cq", type=float, default=None, help="angle error weight (default 10)")
     est.add_argument("--cv", type=float, default=None, help="velocity error weight (default 0.1)")
@@ -191,7 +199,13 @@ def _parser() -> argparse.ArgumentParser:
     est.add_argument("--ca", type=float, default=None, help="torque weight (default 0.5)")
     est.add_argument("--inertia", type=float, default=None, help="M, kg·m² (default 0.0156)")
     est.add_argument("--gravity", type=float, default=None, help="G amplitude, N·m (default 0.879)")
-    est.add_argument("--gravity-sign", type=float, default=None, choices=(1.0, -1.0), help="+1 restoring (Eq. 1), -1 as printed in Eq. 4")
+    est.add_argument(
+        "--gravity-sign",
+        type=float,
+        default=None,
+        choices=(1.0, -1.0),
+        help="+1 restoring (Eq. 1), -1 as printed in Eq. 4",
+    )
     est.add_argument("--k1", type=float, default=None, help="K1, N·m·s/rad (default 3)")
     est.add_argument("--t0", type=float, default=None, help="T0, N·m (default 0)")
     est.add_argument("--integrator", default=None, help="euler | semi-implicit | rk4 (default rk4)")

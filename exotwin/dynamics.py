@@ -16,8 +16,8 @@ Discretisations of y_{t+1} = f(y_t, T_t) (Eq. 5), step h:
   exp(-h K1 / M) = 0.146): the model rings where the real one decays.
 * ``semi-implicit``: MuJoCo's Euler: the velocity first, with the viscous terms (C + K1) taken
   implicitly, then the position with the new velocity (pole M / (M + h (C + K1)) = 0.34).
-* ``rk4``: classic Runge-Kutta with `substeps` sub-steps per sample (default 4; pole 0.146, the
-  exact one to 3 digits).
+* ``rk4``: classic Runge-Kutta with `substeps` sub-steps per sample (default 2: pole 0.151;
+  4 sub-steps give 0.146, the exact one to 3 digits).
 
 `step` and `step_with_jacobians` are vectorised numpy over any leading shape; `casadi_step`
 builds the same map as a CasADi Function with exact derivatives; `ExoParams.from_mjcf` reads
@@ -70,7 +70,9 @@ class ExoParams:
         if not (math.isfinite(self.inertia_kg_m2) and self.inertia_kg_m2 > 0):
             raise ConfigError(f"inertia must be positive (kg·m², the paper's 0.0156), got {self.inertia_kg_m2}")
         if self.gravity_sign not in (1.0, -1.0):
-            raise ConfigError(f"gravity_sign must be +1 (restoring, Eq. 1) or -1 (as printed in Eq. 4), got {self.gravity_sign}")
+            raise ConfigError(
+                f"gravity_sign must be +1 (restoring, Eq. 1) or -1 (as printed in Eq. 4), got {self.gravity_sign}"
+            )
         for name in ("damping_nms_rad", "gravity_nm", "k1_nms_rad", "t0_nm", "friction_nm"):
             if not math.isfinite(getattr(self, name)):
                 raise ConfigError(f"{name} must be finite")
@@ -87,7 +89,11 @@ class ExoParams:
 
     @classmethod
     def from_mjcf(
-        cls, path: str | os.PathLike[str] | None = None, joint: str = "hip_left", k1_nms_rad: float = 0.0, t0_nm: float = 0.0
+        cls,
+        path: str | os.PathLike[str] | None = None,
+        joint: str = "hip_left",
+        k1_nms_rad: float = 0.0,
+        t0_nm: float = 0.0,
     ) -> ExoParams:
         """Identify M, C, G and friction from the exoskeleton MJCF (the device alone).
 
@@ -151,7 +157,7 @@ def _check(integrator: str, dt_s: float) -> None:
 
 
 def step(
-    p: ExoParams, y: FloatArray, torque_nm: FloatArray, dt_s: float, integrator: str = "rk4", substeps: int = 4
+    p: ExoParams, y: FloatArray, torque_nm: FloatArray, dt_s: float, integrator: str = "rk4", substeps: int = 2
 ) -> FloatArray:
     """One step of y = [q, qd] (shape (..., 2)) under torque (shape (...)); returns (..., 2)."""
     return step_with_jacobians(p, y, torque_nm, dt_s, integrator, substeps, jacobians=False)[0]
@@ -163,7 +169,7 @@ def step_with_jacobians(
     torque_nm: FloatArray,
     dt_s: float,
     integrator: str = "rk4",
-    substeps: int = 4,
+    substeps: int = 2,
     jacobians: bool = True,
 ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
     """One step and its exact Jacobians.
@@ -232,7 +238,7 @@ def step_with_jacobians(
             eT = np.zeros(3)
             eT[2] = 1.0
 
-            def acc_tan(qs: FloatArray, dq: FloatArray, dv: FloatArray) -> FloatArray:
+            def acc_tan(qs: FloatArray, dq: FloatArray, dv: FloatArray, eT: FloatArray = eT) -> FloatArray:
                 return (eT - visc * dv - (sg * np.cos(qs))[..., None] * dq) / M
 
             d1q, d1v = Jv, acc_tan(q, Jq, Jv)
@@ -254,7 +260,7 @@ def step_with_jacobians(
     return out, A, B
 
 
-def casadi_step(p: ExoParams, dt_s: float, integrator: str = "rk4", substeps: int = 4) -> Any:
+def casadi_step(p: ExoParams, dt_s: float, integrator: str = "rk4", substeps: int = 2) -> Any:
     """The same map for both hips as a CasADi Function F(y[4], T[2]) -> y_next[4], with
     y = [q_left, q_right, qd_left, qd_right] (the paper's ordering) and exact derivatives."""
     import casadi as ca
@@ -286,7 +292,7 @@ def casadi_step(p: ExoParams, dt_s: float, integrator: str = "rk4", substeps: in
     return ca.Function("exo_step", [y, T], [yn], ["y", "T"], ["y_next"])
 
 
-def discrete_velocity_pole(p: ExoParams, dt_s: float, integrator: str, substeps: int = 4) -> float:
+def discrete_velocity_pole(p: ExoParams, dt_s: float, integrator: str, substeps: int = 2) -> float:
     """The velocity pole of the linearised map at q = 0 without gravity (d qd_next / d qd)."""
     _, A, _ = step_with_jacobians(p.with_(gravity_nm=0.0), np.zeros(2), np.zeros(()), dt_s, integrator, substeps)
     assert A is not None

@@ -108,7 +108,7 @@ def test_estimate_mcap_and_csv(tmp_path, capsys):
     csv_out = tmp_path / "labels.csv"
     assert main(["estimate", str(csv_in), "--out", str(csv_out), "--params", str(params)]) == 0
     table = np.loadtxt(csv_out, delimiter=",", skiprows=1)
-    assert open(csv_out).readline().strip() == "time_s,tau_left_nm,tau_right_nm"
+    assert csv_out.read_text().splitlines()[0] == "time_s,tau_left_nm,tau_right_nm"
     np.testing.assert_allclose(table[:, 1:], expect.torque_nm, atol=1e-6)
     del read_motor_csv
 

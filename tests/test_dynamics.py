@@ -53,7 +53,8 @@ def test_velocity_poles_of_the_discretisations():
     exact = np.exp(-0.01 * 3.0 / 0.0156)
     assert discrete_velocity_pole(p, 0.01, "euler") == pytest.approx(1 - 0.01 * 3 / 0.0156)  # -0.92: rings
     assert discrete_velocity_pole(p, 0.01, "semi-implicit") == pytest.approx(0.0156 / (0.0156 + 0.03))
-    assert discrete_velocity_pole(p, 0.01, "rk4") == pytest.approx(exact, abs=1e-3)
+    assert discrete_velocity_pole(p, 0.01, "rk4", substeps=4) == pytest.approx(exact, abs=1e-3)
+    assert discrete_velocity_pole(p, 0.01, "rk4") == pytest.approx(exact, abs=1e-2)  # default: 2 sub-steps
 
 
 def test_gravity_sign_option_flips_the_gravity_term():
@@ -64,6 +65,21 @@ def test_gravity_sign_option_flips_the_gravity_term():
     assert up[0, 1] == pytest.approx(+0.001 * 0.879 / 0.0156)
     with pytest.raises(ConfigError, match="gravity_sign"):
         ExoParams(gravity_sign=0.5)
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_c_kernel_model_equals_numpy(states, integrator):
+    from exotwin.estimate import EstimatorConfig, ckernel
+
+    assert ckernel.available(), "the C kernel must compile on a machine with gcc (the base image has one)"
+    y, T = states
+    p = ExoParams(damping_nms_rad=0.05, t0_nm=0.2)
+    cfg = EstimatorConfig(params=p, integrator=integrator)
+    yc, Ac, Bc = ckernel.step(cfg, 0.01, y, T)
+    yn, An, Bn = step_with_jacobians(p, y, T, 0.01, integrator, cfg.substeps)
+    np.testing.assert_allclose(yc, yn, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(Ac, An, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(Bc, Bn, rtol=0, atol=1e-12)
 
 
 def test_params_identified_from_the_mjcf():

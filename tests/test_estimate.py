@@ -4,7 +4,6 @@ the paper's qualitative claims, bad inputs."""
 import numpy as np
 import pytest
 
-from exotwin.analysis import heel_strikes
 from exotwin.dynamics import INTEGRATORS, ExoParams
 from exotwin.errors import ConfigError
 from exotwin.estimate import EstimatorConfig, estimate_labels
@@ -27,8 +26,10 @@ def test_fast_equals_reference_to_1e9(walks, integrator):
     n = 60
     q, qd = tr.motor_angle_rad[200 : 200 + n + 15], tr.motor_velocity_rad_s[200 : 200 + n + 15]
     ref = ReferenceSolver(cfg, 0.01).solve_series(q, qd)
-    fast = estimate_labels(tr.time_s[200 : 200 + n + 15], q, qd, cfg).torque_nm
-    assert np.max(np.abs(fast - ref)) <= 1e-9
+    for engine in ("c", "numpy"):
+        fast = estimate_labels(tr.time_s[200 : 200 + n + 15], q, qd, cfg, engine=engine)
+        assert fast.engine == engine
+        assert np.max(np.abs(fast.torque_nm - ref)) <= 1e-9, engine
     assert np.max(np.abs(ref)) > 0.1  # a real signal, not zeros
 
 
@@ -38,8 +39,9 @@ def test_fast_equals_reference_on_other_trajectories(walks, speed):
     tr = walks[speed]
     q, qd = tr.motor_angle_rad[300:385], tr.motor_velocity_rad_s[300:385]
     ref = ReferenceSolver(cfg, 0.01).solve_series(q, qd)
-    fast = estimate_labels(tr.time_s[300:385], q, qd, cfg).torque_nm
-    assert np.max(np.abs(fast - ref)) <= 1e-9
+    for engine in ("c", "numpy"):
+        fast = estimate_labels(tr.time_s[300:385], q, qd, cfg, engine=engine).torque_nm
+        assert np.max(np.abs(fast - ref)) <= 1e-9, engine
 
 
 def test_reference_solution_satisfies_kkt_and_fd_gradient(walks):
@@ -86,14 +88,18 @@ def test_labels_do_not_depend_on_batching_or_chunking(walks):
     t, q, qd = tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s
     # each window is solved on its own; only the last bits of numpy's vectorised sin/cos can
     # differ between batch layouts, so "the same" means to 1e-12 N·m
-    whole = estimate_labels(t, q, qd, batch=4096)
-    small = estimate_labels(t, q, qd, batch=37)
+    whole = estimate_labels(t, q, qd, batch=4096, engine="numpy")
+    small = estimate_labels(t, q, qd, batch=37, engine="numpy")
     np.testing.assert_allclose(whole.torque_nm, small.torque_nm, rtol=0, atol=1e-12)
+    c = estimate_labels(t, q, qd, engine="c")  # warm-started window to window: same optimum
+    np.testing.assert_allclose(c.torque_nm, whole.torque_nm, rtol=0, atol=1e-11)
     L = 25
     cut = 400
-    first = estimate_labels(t[: cut + L], q[: cut + L], qd[: cut + L])
-    second = estimate_labels(t[cut:], q[cut:], qd[cut:])
-    np.testing.assert_allclose(np.concatenate([first.torque_nm, second.torque_nm]), whole.torque_nm, rtol=0, atol=1e-12)
+    for engine, tol in (("numpy", 1e-12), ("c", 1e-11)):
+        first = estimate_labels(t[: cut + L], q[: cut + L], qd[: cut + L], engine=engine)
+        second = estimate_labels(t[cut:], q[cut:], qd[cut:], engine=engine)
+        joined = np.concatenate([first.torque_nm, second.torque_nm])
+        np.testing.assert_allclose(joined, whole.torque_nm, rtol=0, atol=tol, err_msg=engine)
     assert len(whole.time_s) == len(t) - L and whole.time_s[0] == t[0]
 
 
@@ -160,3 +166,22 @@ def test_bad_inputs_get_clear_errors_or_documented_repairs(walks):
         EstimatorConfig(ca=0.0)
     with pytest.raises(ConfigError, match="unknown integrator"):
         EstimatorConfig(integrator="leapfrog")
+
+
+def test_pure_numpy_path_works_without_a_c_compiler(tmp_path):
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from exotwin.estimate import ckernel, estimate_labels\n"
+        "assert not ckernel.available()\n"
+        "t = np.arange(200) * 0.01\n"
+        "q = 0.3 * np.stack([np.sin(2 * t), np.cos(2 * t)], axis=1)\n"
+        "r = estimate_labels(t, q)\n"
+        "assert r.engine == 'numpy' and r.torque_nm.shape == (175, 2)\n"
+        "print('ok')\n"
+    )
+    env = {"EXOTWIN_NO_C": "1", "PATH": "/nonexistent", "HOME": str(tmp_path), "EXOTWIN_CACHE": str(tmp_path / "c")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

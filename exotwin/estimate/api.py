@@ -46,6 +46,7 @@ class LabelResult:
         seconds: wall time, s.
         solver: 'fast' or 'reference'.
         config: the settings.
+        engine: what computed them: 'c' (the compiled kernel), 'numpy' or 'ipopt'.
     """
 
     time_s: FloatArray
@@ -55,6 +56,7 @@ class LabelResult:
     seconds: float
     solver: str
     config: EstimatorConfig
+    engine: str = "numpy"
 
     @property
     def windows_per_s(self) -> float:
@@ -103,7 +105,9 @@ def _prepare(
     dup = np.flatnonzero(dt_all == 0) + 1
     if dup.size:
         if not repair:
-            raise ConfigError(f"{dup.size} duplicate timestamps (first at row {dup[0]}); pass repair=True (--repair) to drop them")
+            raise ConfigError(
+                f"{dup.size} duplicate timestamps (first at row {dup[0]}); pass repair=True (--repair) to drop them"
+            )
         keep = np.ones(t.shape[0], dtype=bool)
         keep[dup] = False
         t, q = t[keep], q[keep]
@@ -124,8 +128,8 @@ def _prepare(
         qdg = None if qd is None else np.stack([np.interp(grid, t, qd[:, j]) for j in range(2)], axis=1)
         # do not bridge gaps longer than 3 steps: mark the grid points inside them missing
         gap_start = np.flatnonzero(dt_all > 3 * dt)
-        for i in gap_start:
-            inside = (grid > t[i]) & (grid < t[i + 1])
+        for g in gap_start.tolist():
+            inside = (grid > t[g]) & (grid < t[g + 1])
             qg[inside] = np.nan
             if qdg is not None:
                 qdg[inside] = np.nan
@@ -142,6 +146,7 @@ def estimate_labels(
     repair: bool = False,
     batch: int = 4096,
     progress: bool | None = False,
+    engine: str = "auto",
 ) -> LabelResult:
     """Torque labels of a motor log by sliding-window optimisation (paper Eq. 6).
 
@@ -152,8 +157,10 @@ def estimate_labels(
         config: estimator settings (defaults: EstimatorConfig()).
         solver: 'fast' (default) or 'reference' (IPOPT; slow, ground truth).
         repair: resample non-uniform timestamps and drop duplicates instead of failing.
-        batch: windows per vectorised solve (memory; does not change the labels).
+        batch: windows per vectorised numpy solve (memory; does not change the labels).
         progress: show a progress bar (None: only on a terminal).
+        engine: for the fast solver: 'c' (the compiled kernel, `exotwin.estimate.ckernel`),
+            'numpy', or 'auto' (C when it compiled, else numpy). Both give the same labels.
 
     Returns:
         LabelResult with one label per window start.
@@ -167,6 +174,19 @@ def estimate_labels(
         raise ConfigError(f"unknown solver {solver!r}: choose fast or reference")
     if batch < 1:
         raise ConfigError("batch must be >= 1")
+    if engine not in ("auto", "c", "numpy"):
+        raise ConfigError(f"unknown engine {engine!r}: choose auto, c or numpy")
+    if solver == "reference":
+        used = "ipopt"
+    else:
+        from exotwin.estimate import ckernel
+
+        c_ok = ckernel.available()
+        if engine == "c" and not c_ok:
+            raise ConfigError(
+                "the C kernel is not available (no working C compiler, or EXOTWIN_NO_C set); use engine='numpy'"
+            )
+        used = "c" if (engine == "c" or (engine == "auto" and c_ok)) else "numpy"
     t, q, qd, dt = _prepare(time_s, angle_rad, velocity_rad_s, repair)
     L = cfg.window
     finite = np.all(np.isfinite(q), axis=1) & (np.all(np.isfinite(qd), axis=1) if qd is not None else True)
@@ -192,6 +212,9 @@ def estimate_labels(
                 ref_solver = ref_solver or ReferenceSolver(cfg, dt)
                 out = ref_solver.solve_series(qs, vs)
                 bar.update(n_win)
+            elif used == "c":
+                out, _ = ckernel.label_series(cfg, dt, qs, vs)
+                bar.update(n_win)
             else:
                 out = np.empty((n_win, 2))
                 y = np.stack([qs, vs], axis=2)  # (n, 2 hips, 2 [q, qd])
@@ -206,4 +229,4 @@ def estimate_labels(
             times.append(t[a : a + n_win])
             labels.append(out)
     seconds = time.perf_counter() - start
-    return LabelResult(np.concatenate(times), np.concatenate(labels), dt, total, seconds, solver, cfg)
+    return LabelResult(np.concatenate(times), np.concatenate(labels), dt, total, seconds, solver, cfg, used)

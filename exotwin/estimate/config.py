@@ -35,8 +35,10 @@ class EstimatorConfig:
         cp: terminal error weight on angle and velocity (the paper gives none).
         ca: torque weight, 1/(N·m)^2 (paper: 0.5).
         params: the exoskeleton model.
-        integrator: 'euler' (the paper's), 'semi-implicit' or 'rk4'.
-        substeps: RK4 sub-steps per sample.
+        integrator: 'euler' (the paper's), 'semi-implicit' or 'rk4' (default: labels within
+            0.1 % RMS of the continuous model's, where explicit Euler's differ by 130 %;
+            docs/estimation.md).
+        substeps: RK4 sub-steps per sample (default 2).
     """
 
     window: int = 25
@@ -46,7 +48,7 @@ class EstimatorConfig:
     ca: float = 0.5
     params: ExoParams = field(default_factory=ExoParams)
     integrator: str = "rk4"
-    substeps: int = 4
+    substeps: int = 2
 
     def __post_init__(self) -> None:
         if not isinstance(self.window, int) or self.window < 1:
@@ -56,7 +58,9 @@ class EstimatorConfig:
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigError(f"weight {name} must be >= 0, got {value}")
         if not (math.isfinite(self.ca) and self.ca > 0):
-            raise ConfigError(f"torque weight ca must be > 0 (it keeps each window's problem well posed), got {self.ca}")
+            raise ConfigError(
+                f"torque weight ca must be > 0 (it keeps each window's problem well posed), got {self.ca}"
+            )
         if self.integrator not in INTEGRATORS:
             raise ConfigError(f"unknown integrator {self.integrator!r}: choose one of {', '.join(INTEGRATORS)}")
         if self.substeps < 1:

@@ -99,7 +99,7 @@ def solve_windows(
     """
     nb, L1, _ = ref.shape
     L = L1 - 1
-    assert L == cfg.window, "ref must hold L + 1 samples per window"
+    assert cfg.window == L, "ref must hold L + 1 samples per window"
     T = initial_torques(cfg, dt, ref) if T0 is None else T0.copy()
     wq, wv = _weights(cfg)
     ca = cfg.ca

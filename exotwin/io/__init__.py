@@ -8,6 +8,7 @@ __all__ = [
     "MotorLog",
     "Recorder",
     "Recording",
+    "copy_with_labels",
     "read_motor_csv",
     "read_recording",
     "recording_summary",

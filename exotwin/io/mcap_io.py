@@ -547,7 +547,9 @@ def recording_summary(rec: Recording) -> dict[str, Any]:
     return out
 
 
-def copy_with_labels(src: str | os.PathLike[str], dst: str | os.PathLike[str], time_s: FloatArray, label_nm: FloatArray) -> int:
+def copy_with_labels(
+    src: str | os.PathLike[str], dst: str | os.PathLike[str], time_s: FloatArray, label_nm: FloatArray
+) -> int:
     """Copy a recording and add `/exo/torque_label` (JointState effort = label, N·m) at the
     given times. Any existing label channel is replaced. Returns the number of labels written.
 
@@ -576,7 +578,9 @@ def copy_with_labels(src: str | os.PathLike[str], dst: str | os.PathLike[str], t
             if channel.topic not in rec._channels:
                 continue  # topics exotwin does not know are not carried over
             present.add(channel.topic)
-            rec._writer.add_message(rec._channels[channel.topic], message.log_time, message.data, message.publish_time, message.sequence)
+            rec._writer.add_message(
+                rec._channels[channel.topic], message.log_time, message.data, message.publish_time, message.sequence
+            )
         stamps = np.round(np.asarray(time_s) * 1e9).astype(np.int64)
         for stamp, lab in zip(stamps.tolist(), np.asarray(label_nm), strict=True):
             rec.write_joints("/exo/torque_label", stamp, effort=lab)
