@@ -91,11 +91,11 @@ def test_labels_do_not_depend_on_batching_or_chunking(walks):
     whole = estimate_labels(t, q, qd, batch=4096, engine="numpy")
     small = estimate_labels(t, q, qd, batch=37, engine="numpy")
     np.testing.assert_allclose(whole.torque_nm, small.torque_nm, rtol=0, atol=1e-12)
-    c = estimate_labels(t, q, qd, engine="c")  # warm-started window to window: same optimum
-    np.testing.assert_allclose(c.torque_nm, whole.torque_nm, rtol=0, atol=1e-11)
+    c = estimate_labels(t, q, qd, engine="c")  # warm-started, stopped on a predicted step: same optimum to 1e-10
+    np.testing.assert_allclose(c.torque_nm, whole.torque_nm, rtol=0, atol=1e-10)
     L = 25
     cut = 400
-    for engine, tol in (("numpy", 1e-12), ("c", 1e-11)):
+    for engine, tol in (("numpy", 1e-12), ("c", 1e-10)):
         first = estimate_labels(t[: cut + L], q[: cut + L], qd[: cut + L], engine=engine)
         second = estimate_labels(t[cut:], q[cut:], qd[cut:], engine=engine)
         joined = np.concatenate([first.torque_nm, second.torque_nm])

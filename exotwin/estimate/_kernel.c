@@ -19,6 +19,22 @@ static inline double accel(const params_t *p, double q, double v, double T) {
     return (T - p->visc * v - p->sg * sin(q) - p->t0) / p->M;
 }
 
+/* sin and cos of q + d from s = sin q, c = cos q: for |d| < 0.05 by Taylor series of sin d and
+ * cos d to degree 9 / 10 (truncation < 1e-19, below double rounding), else from libm. The RK4
+ * stages evaluate gravity at q plus a small offset; this saves three of four sin/cos pairs. */
+static inline void sincos_shift(double q, double s, double c, double d, double *sd, double *cd) {
+    if (fabs(d) < 0.05) {
+        const double d2 = d * d;
+        const double sn = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+        const double cs_m1 = -d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
+        *sd = s + (s * cs_m1 + c * sn);
+        *cd = c + (c * cs_m1 - s * sn);
+    } else {
+        *sd = sin(q + d);
+        *cd = cos(q + d);
+    }
+}
+
 /* one step; A = [a00 a01 a10 a11] row-major d(qn,vn)/d(q,v); B = [b0 b1] d(qn,vn)/dT */
 static void step(const params_t *p, double q, double v, double T, double *qn, double *vn, double *A, double *B) {
     const double M = p->M, sg = p->sg, visc = p->visc;
@@ -47,34 +63,42 @@ static void step(const params_t *p, double q, double v, double T, double *qn, do
     /* rk4 with forward tangents; columns (d/dq, d/dv, d/dT) */
     const double h = p->dt / p->substeps;
     double Jq[3] = {1.0, 0.0, 0.0}, Jv[3] = {0.0, 1.0, 0.0};
+    const double t0 = p->t0, iM = 1.0 / M, h6 = h / 6.0; /* multiply: divisions dominated the loop */
     for (int s = 0; s < p->substeps; ++s) {
-        const double k1q = v, k1v = accel(p, q, v, T);
-        const double q2 = q + 0.5 * h * k1q, v2 = v + 0.5 * h * k1v;
-        const double k2q = v2, k2v = accel(p, q2, v2, T);
-        const double q3 = q + 0.5 * h * k2q, v3 = v + 0.5 * h * k2v;
-        const double k3q = v3, k3v = accel(p, q3, v3, T);
-        const double q4 = q + h * k3q, v4 = v + h * k3v;
-        const double k4q = v4, k4v = accel(p, q4, v4, T);
+        const double s1 = sin(q), c1 = cos(q);
+        const double k1q = v, k1v = (T - visc * v - sg * s1 - t0) * iM;
+        const double d2 = 0.5 * h * k1q, v2 = v + 0.5 * h * k1v;
+        double s2, c2;
+        sincos_shift(q, s1, c1, d2, &s2, &c2);
+        const double k2q = v2, k2v = (T - visc * v2 - sg * s2 - t0) * iM;
+        const double d3 = 0.5 * h * k2q, v3 = v + 0.5 * h * k2v;
+        double s3, c3;
+        sincos_shift(q, s1, c1, d3, &s3, &c3);
+        const double k3q = v3, k3v = (T - visc * v3 - sg * s3 - t0) * iM;
+        const double d4 = h * k3q, v4 = v + h * k3v;
+        double s4, c4;
+        sincos_shift(q, s1, c1, d4, &s4, &c4);
+        const double k4q = v4, k4v = (T - visc * v4 - sg * s4 - t0) * iM;
         if (A) {
-            const double c1 = sg * cos(q), c2 = sg * cos(q2), c3 = sg * cos(q3), c4 = sg * cos(q4);
+            const double g1 = sg * c1, g2 = sg * c2, g3 = sg * c3, g4 = sg * c4;
             double nq[3], nv[3];
             for (int j = 0; j < 3; ++j) {
                 const double eT = (j == 2) ? 1.0 : 0.0;
-                const double d1q = Jv[j], d1v = (eT - visc * Jv[j] - c1 * Jq[j]) / M;
+                const double d1q = Jv[j], d1v = (eT - visc * Jv[j] - g1 * Jq[j]) * iM;
                 const double s2q = Jq[j] + 0.5 * h * d1q, s2v = Jv[j] + 0.5 * h * d1v;
-                const double d2q = s2v, d2v = (eT - visc * s2v - c2 * s2q) / M;
+                const double d2q = s2v, d2v = (eT - visc * s2v - g2 * s2q) * iM;
                 const double s3q = Jq[j] + 0.5 * h * d2q, s3v = Jv[j] + 0.5 * h * d2v;
-                const double d3q = s3v, d3v = (eT - visc * s3v - c3 * s3q) / M;
+                const double d3q = s3v, d3v = (eT - visc * s3v - g3 * s3q) * iM;
                 const double s4q = Jq[j] + h * d3q, s4v = Jv[j] + h * d3v;
-                const double d4q = s4v, d4v = (eT - visc * s4v - c4 * s4q) / M;
-                nq[j] = Jq[j] + h / 6.0 * (d1q + 2 * d2q + 2 * d3q + d4q);
-                nv[j] = Jv[j] + h / 6.0 * (d1v + 2 * d2v + 2 * d3v + d4v);
+                const double d4q = s4v, d4v = (eT - visc * s4v - g4 * s4q) * iM;
+                nq[j] = Jq[j] + h6 * (d1q + 2 * d2q + 2 * d3q + d4q);
+                nv[j] = Jv[j] + h6 * (d1v + 2 * d2v + 2 * d3v + d4v);
             }
             memcpy(Jq, nq, sizeof nq);
             memcpy(Jv, nv, sizeof nv);
         }
-        q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q);
-        v = v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v);
+        q = q + h6 * (k1q + 2 * k2q + 2 * k3q + k4q);
+        v = v + h6 * (k1v + 2 * k2v + 2 * k3v + k4v);
     }
     *qn = q; *vn = v;
     if (A) {
@@ -99,7 +123,7 @@ static double rollout(const params_t *p, int L, double q0, double v0, const doub
     return cost;
 }
 
-/* Solve one hip-window in place. rq, rv: measured states at t+1 .. t+L; (q0, v0) at t.
+/* Solve one hip-window in place (stopping rule: see the end of the loop). rq, rv: measured states at t+1 .. t+L; (q0, v0) at t.
  * work: 16 L doubles. Returns the number of iterations (negative if not converged). */
 static int solve_one(const params_t *p, int L, double q0, double v0, const double *rq, const double *rv, double *T,
                      double tol, int max_iter, double *work) {
@@ -109,6 +133,7 @@ static int solve_one(const params_t *p, int L, double q0, double v0, const doubl
     double *Bn = An + 4 * L; /* 2L: total 16 L + ... allocated by caller as 20 L */
     double cost = rollout(p, L, q0, v0, T, rq, rv, eq, ev, A, B);
     const double ca = p->ca;
+    double prev_step = INFINITY;
     for (int it = 1; it <= max_iter; ++it) {
         double p00 = p->cp, p01 = 0.0, p11 = p->cp;
         double g0 = p->cp * eq[L - 1], g1 = p->cp * ev[L - 1];
@@ -159,7 +184,10 @@ static int solve_one(const params_t *p, int L, double q0, double v0, const doubl
         memcpy(A, An, sizeof(double) * 4 * L);
         memcpy(B, Bn, sizeof(double) * 2 * L);
         cost = cn;
-        if (step_max < tol) return it;
+        /* Gauss-Newton converges linearly: the next step is about step^2 / previous step, and
+         * the distance to the optimum about that too. Stop when it is below tol. */
+        if (step_max < tol || (it > 1 && alpha == 1.0 && step_max < prev_step && step_max * step_max < tol * prev_step)) return it;
+        prev_step = step_max;
     }
     return -max_iter;
 }

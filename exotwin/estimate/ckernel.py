@@ -91,7 +91,9 @@ def label_series(
     cfg: EstimatorConfig, dt: float, q: FloatArray, v: FloatArray, tol_nm: float = 1e-12, max_iter: int = 100
 ) -> tuple[FloatArray, int]:
     """Labels (N - L, 2) of a uniform, finite series q, v (N, 2); returns them and the total
-    Gauss-Newton iterations. Raises RuntimeError if the kernel is unavailable or a window fails."""
+    Gauss-Newton iterations. A window stops when its step, or the next step predicted from the
+    linear convergence rate (step^2 / previous step), is below `tol_nm`.
+    Raises RuntimeError if the kernel is unavailable or a window fails."""
     lib = _load()
     if lib is None:
         raise RuntimeError("the C kernel is not available")
