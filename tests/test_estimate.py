@@ -185,3 +185,42 @@ def test_pure_numpy_path_works_without_a_c_compiler(tmp_path):
     env = {"EXOTWIN_NO_C": "1", "PATH": "/nonexistent", "HOME": str(tmp_path), "EXOTWIN_CACHE": str(tmp_path / "c")}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_mujoco_backed_transition(walks):
+    """The MJCF as f: without friction it is the paper's model (to its discretisation); with the
+    AK80-9's back-drive friction the labels move."""
+    from exotwin.dynamics import ExoParams, step_with_jacobians
+    from exotwin.estimate.mujoco_f import MujocoTransition
+
+    f = MujocoTransition(0.01, friction=False)
+    rng = np.random.default_rng(3)
+    y, T = rng.uniform([-0.5, -4], [1.5, 4], (6, 2)), rng.uniform(-5, 5, 6)
+    y_mj, _, B = f(y, T)
+    p = ExoParams.from_mjcf(k1_nms_rad=3.0)
+    yy = y.copy()
+    for _ in range(10):  # MuJoCo's Euler = our semi-implicit, ten 1 ms steps
+        yy = step_with_jacobians(p, yy, T, 0.001, "semi-implicit")[0]
+    np.testing.assert_allclose(y_mj, yy, atol=1e-12)
+    eps = 1e-5
+    fd = (f(y, T + eps, False)[0] - f(y, T - eps, False)[0]) / (2 * eps)
+    np.testing.assert_allclose(B, fd, atol=1e-6)
+
+    tr = walks[1.0]
+    sl = slice(300, 340)
+    t, q, qd = tr.time_s[sl], tr.motor_angle_rad[sl], tr.motor_velocity_rad_s[sl]
+    cfg = EstimatorConfig(window=10, params=ExoParams(damping_nms_rad=0.02))
+    smooth = estimate_labels(t, q, qd, cfg, transition=MujocoTransition(0.01, friction=False), tol_nm=1e-6, max_iter=30)
+    assert smooth.engine == "numpy"
+    model = estimate_labels(t, q, qd, replace_integrator(cfg))
+    rel = np.sqrt(np.mean((smooth.torque_nm - model.torque_nm) ** 2) / np.mean(model.torque_nm**2))
+    assert rel < 0.03, f"friction-free MJCF labels must match the simple model's, rel. RMS {rel:.3f}"
+    rough = estimate_labels(t, q, qd, cfg, transition=MujocoTransition(0.01, friction=True), tol_nm=1e-4, max_iter=8)
+    moved = np.sqrt(np.mean((rough.torque_nm - model.torque_nm) ** 2) / np.mean(model.torque_nm**2))
+    assert moved > 2 * rel
+
+
+def replace_integrator(cfg):
+    from dataclasses import replace
+
+    return replace(cfg, integrator="rk4", substeps=8)

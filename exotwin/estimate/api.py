@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from exotwin.errors import ConfigError
 from exotwin.estimate.config import EstimatorConfig
-from exotwin.estimate.fast import solve_windows
+from exotwin.estimate.fast import Transition, solve_windows
 
 __all__ = ["LabelResult", "derive_velocity", "estimate_labels"]
 
@@ -147,6 +147,9 @@ def estimate_labels(
     batch: int = 4096,
     progress: bool | None = False,
     engine: str = "auto",
+    transition: Transition | None = None,
+    tol_nm: float = 1e-12,
+    max_iter: int = 50,
 ) -> LabelResult:
     """Torque labels of a motor log by sliding-window optimisation (paper Eq. 6).
 
@@ -161,6 +164,10 @@ def estimate_labels(
         progress: show a progress bar (None: only on a terminal).
         engine: for the fast solver: 'c' (the compiled kernel, `exotwin.estimate.ckernel`),
             'numpy', or 'auto' (C when it compiled, else numpy). Both give the same labels.
+        transition: another model f(y, T) with Jacobians for the numpy engine, e.g.
+            `exotwin.estimate.mujoco_f.MujocoTransition` (the MJCF itself).
+        tol_nm, max_iter: the fast solver's stopping rule (a finite-difference transition
+            cannot reach the default 1e-12 N·m; use about 1e-6).
 
     Returns:
         LabelResult with one label per window start.
@@ -181,7 +188,7 @@ def estimate_labels(
     else:
         from exotwin.estimate import ckernel
 
-        c_ok = ckernel.available()
+        c_ok = ckernel.available() and transition is None
         if engine == "c" and not c_ok:
             raise ConfigError(
                 "the C kernel is not available (no working C compiler, or EXOTWIN_NO_C set); use engine='numpy'"
@@ -213,7 +220,7 @@ def estimate_labels(
                 out = ref_solver.solve_series(qs, vs)
                 bar.update(n_win)
             elif used == "c":
-                out, _ = ckernel.label_series(cfg, dt, qs, vs)
+                out, _ = ckernel.label_series(cfg, dt, qs, vs, tol_nm=tol_nm, max_iter=max(max_iter, 100))
                 bar.update(n_win)
             else:
                 out = np.empty((n_win, 2))
@@ -223,7 +230,7 @@ def estimate_labels(
                     chunk = view[i : i + batch]  # (m, hip, state, L+1)
                     m = chunk.shape[0]
                     ref = np.ascontiguousarray(chunk.transpose(1, 0, 3, 2)).reshape(2 * m, L + 1, 2)
-                    T, _ = solve_windows(cfg, dt, ref)
+                    T, _ = solve_windows(cfg, dt, ref, tol_nm=tol_nm, max_iter=max_iter, transition=transition)
                     out[i : i + m] = T[:, 0].reshape(2, m).T
                     bar.update(m)
             times.append(t[a : a + n_win])

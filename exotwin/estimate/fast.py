@@ -12,7 +12,9 @@ windows at once. At the optimum the gradient of Eq. 6 is zero, so the labels equ
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -42,7 +44,13 @@ def _weights(cfg: EstimatorConfig) -> tuple[FloatArray, FloatArray]:
     return wq, wv
 
 
-def _rollout(cfg: EstimatorConfig, dt: float, x0: FloatArray, T: FloatArray, jac: bool):  # type: ignore[no-untyped-def]
+Transition = Callable[[FloatArray, FloatArray, bool], tuple[FloatArray, FloatArray | None, FloatArray | None]]
+"""f(y (B, 2), T (B,), jacobians) -> (y_next, A (B, 2, 2) | None, B (B, 2) | None)."""
+
+
+def _rollout(
+    cfg: EstimatorConfig, dt: float, x0: FloatArray, T: FloatArray, jac: bool, transition: Transition | None = None
+) -> tuple[FloatArray, Any, Any]:
     """States (B, L, 2) from x0 (B, 2) under T (B, L), with A (B, L, 2, 2) and B (B, L, 2)."""
     nb, L = T.shape
     X = np.empty((nb, L, 2))
@@ -50,7 +58,10 @@ def _rollout(cfg: EstimatorConfig, dt: float, x0: FloatArray, T: FloatArray, jac
     Bs = np.empty((nb, L, 2)) if jac else None
     x = x0
     for k in range(L):
-        x, A, B = step_with_jacobians(cfg.params, x, T[:, k], dt, cfg.integrator, cfg.substeps, jacobians=jac)
+        if transition is not None:
+            x, A, B = transition(x, T[:, k], jac)
+        else:
+            x, A, B = step_with_jacobians(cfg.params, x, T[:, k], dt, cfg.integrator, cfg.substeps, jacobians=jac)
         X[:, k] = x
         if jac:
             As[:, k] = A  # type: ignore[index]
@@ -58,9 +69,11 @@ def _rollout(cfg: EstimatorConfig, dt: float, x0: FloatArray, T: FloatArray, jac
     return X, As, Bs
 
 
-def window_cost(cfg: EstimatorConfig, dt: float, ref: FloatArray, T: FloatArray) -> FloatArray:
+def window_cost(
+    cfg: EstimatorConfig, dt: float, ref: FloatArray, T: FloatArray, transition: Transition | None = None
+) -> FloatArray:
     """Eq. 6 for each window: ref (B, L+1, 2) measured [q, qd], T (B, L); returns (B,)."""
-    X, _, _ = _rollout(cfg, dt, ref[:, 0], T, jac=False)
+    X, _, _ = _rollout(cfg, dt, ref[:, 0], T, jac=False, transition=transition)
     wq, wv = _weights(cfg)
     e = X - ref[:, 1:]
     return (wq * e[..., 0] ** 2 + wv * e[..., 1] ** 2).sum(axis=1) + cfg.ca * (T**2).sum(axis=1)
@@ -83,6 +96,7 @@ def solve_windows(
     T0: FloatArray | None = None,
     tol_nm: float = 1e-12,
     max_iter: int = 50,
+    transition: Transition | None = None,
 ) -> tuple[FloatArray, SolveInfo]:
     """Solve Eq. 6 for a batch of windows.
 
@@ -93,6 +107,8 @@ def solve_windows(
         T0: (B, L) first guess (default: inverse dynamics of the measurement).
         tol_nm: stop when every window's Gauss-Newton step is below this, N·m.
         max_iter: iteration cap.
+        transition: another model f with Jacobians (e.g. MujocoTransition); default: the
+            configured exotwin.dynamics model.
 
     Returns:
         T (B, L), N·m (T[:, 0] are the labels), and SolveInfo.
@@ -105,7 +121,7 @@ def solve_windows(
     ca = cfg.ca
     x0 = ref[:, 0]
     r = ref[:, 1:]
-    X, As, Bs = _rollout(cfg, dt, x0, T, jac=True)
+    X, As, Bs = _rollout(cfg, dt, x0, T, jac=True, transition=transition)
     e = X - r
     cost = (wq * e[..., 0] ** 2 + wv * e[..., 1] ** 2).sum(axis=1) + ca * (T**2).sum(axis=1)
     active = np.ones(nb, dtype=bool)
@@ -159,7 +175,7 @@ def solve_windows(
         alpha = np.ones(nb)
         for _ in range(30):
             Tn = T + alpha[:, None] * du
-            Xn, An, Bn = _rollout(cfg, dt, x0, Tn, jac=True)
+            Xn, An, Bn = _rollout(cfg, dt, x0, Tn, jac=True, transition=transition)
             en = Xn - r
             cn = (wq * en[..., 0] ** 2 + wv * en[..., 1] ** 2).sum(axis=1) + ca * (Tn**2).sum(axis=1)
             worse = cn > cost * (1.0 + 1e-14) + 1e-300
