@@ -1,9 +1,9 @@
 """`exotwin demo`: the end-to-end job on built-in defaults.
 
-This slice (foundation) simulates the nominal person at 0.6, 1.0 and 1.4 m/s and a small
-population at 1.0 m/s with the motors at zero torque, records each run to MCAP, reads the
-recordings back and prints a summary table plus a figure of hip angle against gait phase.
-Later slices add labelling, training and the closed loop.
+Simulates the nominal person at 0.6, 1.0 and 1.4 m/s and a small population at 1.0 m/s with
+the motors at zero torque, records each run to MCAP, labels each recording with the estimator
+(paper Eq. 6; the labelled copies carry /exo/torque_label), and prints a summary table plus a
+figure of hip angle and label against gait phase. Later slices add training and the closed loop.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ import numpy as np
 
 from exotwin.analysis import cadence_from_phase, hip_range_of_motion_deg, phase_binned
 from exotwin.gait import SpeedSchedule, sample_subject
-from exotwin.io import read_recording
+from exotwin.estimate import estimate_labels
+from exotwin.io import copy_with_labels, read_recording
 from exotwin.sim import TwinConfig
 from exotwin.simulate import simulate
 
@@ -36,11 +37,13 @@ class DemoRow:
     hip_rom_deg: float
     peak_human_hip_nm: float
     rms_interaction_nm: float
+    peak_label_nm: float
     path: Path
 
 
 def _row(name: str, subject: int, speed: float, path: Path) -> DemoRow:
     rec = read_recording(path)
+    assert rec.label_nm is not None
     settle = rec.time_s >= 2.0  # skip the first two seconds (start-up transient)
     assert rec.phase is not None and rec.human_torque_nm is not None and rec.interaction_torque_nm is not None
     assert rec.motor_angle_rad is not None
@@ -52,6 +55,7 @@ def _row(name: str, subject: int, speed: float, path: Path) -> DemoRow:
         hip_range_of_motion_deg(rec.motor_angle_rad[settle, 1]),
         float(np.max(np.abs(rec.human_torque_nm[settle, :2]))),
         float(np.sqrt(np.mean(rec.interaction_torque_nm[settle] ** 2))),
+        float(np.nanpercentile(np.abs(rec.label_nm[settle]), 99)),
         path,
     )
 
@@ -64,21 +68,27 @@ def _figure(rows: list[DemoRow], out: Path) -> Path | None:
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.0), dpi=120)
     for row in rows:
         if row.subject != 0:
             continue
         rec = read_recording(row.path)
-        assert rec.phase is not None and rec.motor_angle_rad is not None
-        keep = rec.time_s >= 2.0
+        assert rec.phase is not None and rec.motor_angle_rad is not None and rec.label_nm is not None
+        keep = (rec.time_s >= 2.0) & np.isfinite(rec.label_nm[:, 1])
         centres, mean, std = phase_binned(rec.phase[keep, 1], np.rad2deg(rec.motor_angle_rad[keep, 1]), bins=50)
         line = ax.plot(100 * centres, mean, label=f"{row.speed_m_s:.1f} m/s")[0]
         ax.fill_between(100 * centres, mean - std, mean + std, color=line.get_color(), alpha=0.2)
-    ax.axhline(0.0, color="0.6", lw=0.8)
-    ax.set_xlabel("gait cycle, % (right heel strike = 0)")
+        centres, mean, std = phase_binned(rec.phase[keep, 1], rec.label_nm[keep, 1], bins=50)
+        bx.plot(100 * centres, mean, color=line.get_color(), label=f"{row.speed_m_s:.1f} m/s")
+        bx.fill_between(100 * centres, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    for a in (ax, bx):
+        a.axhline(0.0, color="0.6", lw=0.8)
+        a.set_xlabel("gait cycle, % (right heel strike = 0)")
+        a.legend()
     ax.set_ylabel("right hip motor angle, deg (flexion +)")
     ax.set_title("Simulated hip angle vs gait phase (mean ± s.d.)")
-    ax.legend()
+    bx.set_ylabel("estimated assistance torque, N·m")
+    bx.set_title("Torque labels (paper Eq. 6) vs gait phase")
     fig.tight_layout()
     path = out / "hip_angle_vs_phase.png"
     fig.savefig(path)
@@ -104,17 +114,26 @@ def run_demo(out: Path, quick: bool = False) -> list[DemoRow]:
         cfg = TwinConfig(
             subject=sample_subject(subject, seed=0), schedule=SpeedSchedule.constant(speed), duration_s=duration, seed=0
         )
-        path = out / f"{name}.mcap"
-        simulate(cfg, path, progress=False)
+        raw = out / f"{name}.mcap"
+        simulate(cfg, raw, progress=False)
+        rec = read_recording(raw)
+        assert rec.motor_angle_rad is not None and rec.motor_velocity_rad_s is not None
+        labels = estimate_labels(rec.time_s, rec.motor_angle_rad, rec.motor_velocity_rad_s)
+        path = out / f"{name}_labelled.mcap"
+        copy_with_labels(raw, path, labels.time_s, labels.torque_nm)
+        raw.unlink()
         rows.append(_row(name, subject, speed, path))
     figure = _figure(rows, out)
     wall = time.perf_counter() - t0
     print()
-    print(f"{'run':24s} {'speed':>6s} {'cadence':>8s} {'hip ROM':>8s} {'peak hip':>9s} {'cuff RMS':>9s}")
-    print(f"{'':24s} {'m/s':>6s} {'steps/min':>8s} {'deg':>8s} {'N·m':>9s} {'N·m':>9s}")
+    print(
+        f"{'run':24s} {'speed':>6s} {'cadence':>9s} {'hip ROM':>8s} {'human hip':>10s} {'cuff RMS':>9s} {'label p99':>10s}"
+    )
+    print(f"{'':24s} {'m/s':>6s} {'steps/min':>9s} {'deg':>8s} {'peak N·m':>10s} {'N·m':>9s} {'N·m':>10s}")
     for r in rows:
         print(
-            f"{r.name:24s} {r.speed_m_s:6.1f} {r.cadence_spm:8.1f} {r.hip_rom_deg:8.1f} {r.peak_human_hip_nm:9.1f} {r.rms_interaction_nm:9.2f}"
+            f"{r.name:24s} {r.speed_m_s:6.1f} {r.cadence_spm:9.1f} {r.hip_rom_deg:8.1f} {r.peak_human_hip_nm:10.1f} "
+            f"{r.rms_interaction_nm:9.2f} {r.peak_label_nm:10.3f}"
         )
     print()
     print(f"simulated {len(jobs) * duration:g} s of walking in {wall:.1f} s; recordings in {out}/")

@@ -79,7 +79,8 @@ def test_demo_quick_end_to_end(tmp_path, capsys):
     assert main(["demo", "--quick", "--out", str(tmp_path / "demo")]) == 0
     text = capsys.readouterr().out
     assert "walk_1.4" in text and "exotwin info" in text
-    assert (tmp_path / "demo" / "walk_1.0.mcap").is_file()
+    rec = read_recording(tmp_path / "demo" / "walk_1.0_labelled.mcap")
+    assert rec.label_nm is not None and rec.topics["/exo/torque_label"] == len(rec) - 25
     assert (tmp_path / "demo" / "hip_angle_vs_phase.png").stat().st_size > 10_000
 
 
