@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from exotwin.analysis import cadence_from_phase, hip_range_of_motion_deg, phase_binned
-from exotwin.gait import SpeedSchedule, sample_subject
 from exotwin.estimate import estimate_labels
+from exotwin.gait import SpeedSchedule, sample_subject
 from exotwin.io import copy_with_labels, read_recording
 from exotwin.sim import TwinConfig
 from exotwin.simulate import simulate
