@@ -154,6 +154,45 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_dataset(args: argparse.Namespace) -> int:
+    from exotwin.learn.dataset import DEFAULT_TASKS, build_dataset
+
+    tasks = tuple(args.tasks.split(",")) if args.tasks else DEFAULT_TASKS
+    t0 = time.perf_counter()
+    index = build_dataset(args.out, args.subjects, args.minutes, tasks, args.seed, args.jobs, progress=None)
+    n = len(index["recordings"])
+    hours = sum(e["duration_s"] for e in index["recordings"]) / 3600
+    print(f"dataset {args.out}: {n} labelled recordings, {hours:.2f} h, {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from exotwin.learn.train import TrainConfig, train
+
+    holdout = tuple(int(s) for s in args.holdout_subjects.split(",")) if args.holdout_subjects else None
+    cfg = TrainConfig(arch=args.arch, epochs=args.epochs, max_minutes=args.max_minutes, lr=args.lr, seed=args.seed,
+                      holdout_subjects=holdout)  # fmt: skip
+    summary = train(args.data, args.out, cfg, progress=None)
+    print(f"trained {args.arch} ({summary['parameters']:,} parameters) for {summary['epochs']} epochs in "
+          f"{summary['seconds']:.0f} s; best validation MSE {summary['best_val_mse']:.4g} N·m²; model in {args.out}")  # fmt: skip
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from exotwin.learn.train import evaluate
+
+    result = evaluate(args.model, args.data)
+    o = result["overall"]
+    print(f"{result['arch']} on hold-out subjects {result['holdout_subjects']}: R² {o['r2']:.3f}, RMSE {o['rmse_nm']:.3f} N·m, "
+          f"nRMSE {o['nrmse']:.3f} ({o['n']} targets)")  # fmt: skip
+    for group in ("per_subject", "per_task"):
+        for name, m in result[group].items():
+            print(f"  {group[4:]:8s} {name:16s} R² {m['r2']:.3f}  RMSE {m['rmse_nm']:.3f} N·m")
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2))
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from exotwin.demo import run_demo
 
@@ -213,6 +252,38 @@ def _parser() -> argparse.ArgumentParser:
     est.add_argument("--params", default=None, help="a TOML file with [estimator] and [params] tables")
     est.add_argument("--repair", action="store_true", help="resample non-uniform times, drop duplicate times")
     est.set_defaults(func=_cmd_estimate)
+
+    ds = sub.add_parser("dataset", help="simulate and label a population for training")
+    ds.add_argument("--out", required=True, help="dataset folder")
+    ds.add_argument("--subjects", type=int, default=8, help="subjects 1..N of the population (default 8)")
+    ds.add_argument("--minutes", type=float, default=1.0, help="minutes per subject and task (default 1)")
+    ds.add_argument(
+        "--tasks",
+        default=None,
+        help="comma-separated task names (default: walking at 3 speeds, incline, stairs, speed changes)",
+    )
+    ds.add_argument("--seed", type=int, default=0)
+    ds.add_argument("--jobs", type=int, default=1, help="worker processes")
+    ds.set_defaults(func=_cmd_dataset)
+
+    tr = sub.add_parser("train", help="train a torque predictor on a labelled dataset")
+    tr.add_argument("data", help="dataset folder (labelled .mcap recordings)")
+    tr.add_argument("--out", required=True, help="model folder")
+    tr.add_argument("--arch", default="tcn", help="tcn | lstm | transformer")
+    tr.add_argument(
+        "--holdout-subjects", default=None, help="comma-separated subject indices (default: the last fifth)"
+    )
+    tr.add_argument("--epochs", type=int, default=100)
+    tr.add_argument("--max-minutes", type=float, default=None)
+    tr.add_argument("--lr", type=float, default=1e-4, help="Adam learning rate (paper: 1e-4)")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.set_defaults(func=_cmd_train)
+
+    ev = sub.add_parser("evaluate", help="R², RMSE on the model's hold-out subjects")
+    ev.add_argument("model", help="model folder")
+    ev.add_argument("data", help="dataset folder")
+    ev.add_argument("--json", default=None, help="also write the metrics as JSON")
+    ev.set_defaults(func=_cmd_evaluate)
 
     demo = sub.add_parser("demo", help="the end-to-end demo on built-in defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")

@@ -1,0 +1,96 @@
+"""Dataset, training and evaluation end to end on a tiny simulated population."""
+
+import json
+
+import numpy as np
+import pytest
+
+from exotwin.cli import main
+from exotwin.errors import ConfigError, RecordingError
+from exotwin.learn.dataset import Normaliser, build_dataset, load_sequences, split_by_subject
+from exotwin.learn.train import TrainConfig, evaluate, load_model, train
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ds")
+    build_dataset(d, subjects=4, minutes=0.4, tasks=("walk-1.0", "walk-1.4"), seed=0, jobs=2, progress=False)
+    return d
+
+
+def test_dataset_index_reuse_and_targets(dataset):
+    index = json.loads((dataset / "index.json").read_text())
+    assert len(index["recordings"]) == 8 and index["t_p"] == 1
+    mtime = (dataset / "recordings" / "s001_walk-1.0.mcap").stat().st_mtime_ns
+    build_dataset(dataset, subjects=4, minutes=0.4, tasks=("walk-1.0", "walk-1.4"), seed=0, progress=False)
+    assert (dataset / "recordings" / "s001_walk-1.0.mcap").stat().st_mtime_ns == mtime  # reused, not redone
+    seqs = load_sequences(dataset)
+    s = seqs[0]
+    from exotwin.io import read_recording
+
+    rec = read_recording(dataset / "recordings" / s.file)
+    np.testing.assert_array_equal(s.targets[:-1], rec.label_nm[1:].astype(np.float32))  # a_t = label at t + 1
+    train_seqs, test_seqs = split_by_subject(seqs)
+    assert {x.subject for x in train_seqs}.isdisjoint({x.subject for x in test_seqs})
+    with pytest.raises(ConfigError, match="hold-out"):
+        split_by_subject(seqs, (9,))
+
+
+def test_tiny_training_beats_the_mean_and_is_deterministic(dataset, tmp_path):
+    cfg = TrainConfig(epochs=5, lr=1e-3, seed=1, threads=1, model_kwargs={"channels": 32})
+    a = train(dataset, tmp_path / "a", cfg, progress=False)
+    b = train(dataset, tmp_path / "b", cfg, progress=False)
+    curve_a = np.loadtxt(tmp_path / "a" / "curve.csv", delimiter=",", skiprows=1)[:, :3]
+    curve_b = np.loadtxt(tmp_path / "b" / "curve.csv", delimiter=",", skiprows=1)[:, :3]
+    np.testing.assert_array_equal(curve_a, curve_b)
+    assert a["best_val_mse"] == b["best_val_mse"]
+    result = evaluate(tmp_path / "a", dataset)
+    assert result["overall"]["r2"] > 0.6, "a trained model must clearly beat predicting the mean (R² = 0)"
+    for f in ("model.pt", "config.json", "normaliser.json", "curve.csv", "checkpoint.pt"):
+        assert (tmp_path / "a" / f).is_file()
+
+
+@pytest.mark.parametrize("arch,kw", [("lstm", {"hidden": 32}), ("transformer", {"d_model": 32, "ff": 64, "layers": 1})])
+def test_baselines_train_and_evaluate(dataset, tmp_path, arch, kw):
+    train(
+        dataset, tmp_path / arch, TrainConfig(arch=arch, epochs=1, lr=1e-3, threads=1, model_kwargs=kw), progress=False
+    )
+    m = evaluate(tmp_path / arch, dataset)["overall"]
+    assert np.isfinite(m["r2"]) and m["n"] > 500
+
+
+def test_bad_inputs(dataset, tmp_path):
+    unlabelled = tmp_path / "raw"
+    unlabelled.mkdir()
+    from exotwin.simulate import simulate
+    from tests.conftest import walk_config
+
+    simulate(walk_config(duration=1.0), unlabelled / "r.mcap", progress=False)
+    with pytest.raises(RecordingError, match="no /exo/torque_label"):
+        load_sequences(unlabelled)
+    with pytest.raises(RecordingError, match=r"no \.mcap"):
+        load_sequences(tmp_path / "nothing")
+    norm = Normaliser.fit(load_sequences(dataset)).to_dict()
+    norm["feature_names"] = list(reversed(norm["feature_names"]))
+    with pytest.raises(ConfigError, match="feature order"):
+        Normaliser.from_dict(norm)
+    model_dir = tmp_path / "m"
+    train(dataset, model_dir, TrainConfig(epochs=1, threads=1, model_kwargs={"channels": 16}), progress=False)
+    cfg = json.loads((model_dir / "config.json").read_text())
+    cfg["format_version"] = 99
+    (model_dir / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ConfigError, match="format 99"):
+        load_model(model_dir)
+    with pytest.raises(ConfigError, match="not a model folder"):
+        load_model(tmp_path)
+
+
+def test_cli_dataset_train_evaluate(tmp_path, capsys):
+    d = tmp_path / "ds"
+    assert main(["dataset", "--out", str(d), "--subjects", "2", "--minutes", "0.2", "--tasks", "walk-1.4"]) == 0
+    assert main(["train", str(d), "--out", str(tmp_path / "m"), "--epochs", "1", "--lr", "1e-3"]) == 0
+    assert main(["evaluate", str(tmp_path / "m"), str(d), "--json", str(tmp_path / "e.json")]) == 0
+    out = capsys.readouterr().out
+    assert "R²" in out and json.loads((tmp_path / "e.json").read_text())["overall"]["n"] > 0
+    assert main(["dataset", "--out", str(d), "--tasks", "flying"]) == 2
+    assert "unknown task" in capsys.readouterr().err
