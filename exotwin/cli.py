@@ -193,6 +193,22 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from exotwin.learn.export import export_onnx
+    from exotwin.learn.models import TCN
+    from exotwin.learn.train import load_model
+
+    model, norm, config = load_model(args.model)
+    if not isinstance(model, TCN):
+        raise ConfigError(f"export supports the TCN; {args.model} holds a {config['arch']}")
+    if Path(args.out).suffix != ".onnx":
+        raise ConfigError(f"--out {args.out} must end in .onnx")
+    info = export_onnx(model, norm, args.out, streaming=args.streaming)
+    kind = "streaming step" if args.streaming else "windowed model"
+    print(f"wrote the {kind} to {args.out}: inputs {info['inputs']}, outputs {info['outputs']}")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from exotwin.demo import run_demo
 
@@ -284,6 +300,12 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("data", help="dataset folder")
     ev.add_argument("--json", default=None, help="also write the metrics as JSON")
     ev.set_defaults(func=_cmd_evaluate)
+
+    ex = sub.add_parser("export", help="export a trained TCN to ONNX (windowed, or the streaming step)")
+    ex.add_argument("model", help="model folder")
+    ex.add_argument("--out", required=True, help="FILE.onnx")
+    ex.add_argument("--streaming", action="store_true", help="export the one-sample step with explicit state tensors")
+    ex.set_defaults(func=_cmd_export)
 
     demo = sub.add_parser("demo", help="the end-to-end demo on built-in defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")

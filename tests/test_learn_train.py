@@ -90,6 +90,9 @@ def test_cli_dataset_train_evaluate(tmp_path, capsys):
     assert main(["dataset", "--out", str(d), "--subjects", "2", "--minutes", "0.2", "--tasks", "walk-1.4"]) == 0
     assert main(["train", str(d), "--out", str(tmp_path / "m"), "--epochs", "1", "--lr", "1e-3"]) == 0
     assert main(["evaluate", str(tmp_path / "m"), str(d), "--json", str(tmp_path / "e.json")]) == 0
+    assert main(["export", str(tmp_path / "m"), "--out", str(tmp_path / "w.onnx")]) == 0
+    assert main(["export", str(tmp_path / "m"), "--out", str(tmp_path / "s.onnx"), "--streaming"]) == 0
+    assert (tmp_path / "s.onnx").stat().st_size > 100_000
     out = capsys.readouterr().out
     assert "R²" in out and json.loads((tmp_path / "e.json").read_text())["overall"]["n"] > 0
     assert main(["dataset", "--out", str(d), "--tasks", "flying"]) == 2
