@@ -29,7 +29,7 @@ import torch.nn.functional as F  # noqa: N812 - the torch convention
 from torch import nn
 
 from exotwin.learn.dataset import Normaliser
-from exotwin.learn.models import TCN, CausalConv1d
+from exotwin.learn.models import TCN, CausalConv1d, ResidualBlock
 from exotwin.types import N_FEATURES
 
 __all__ = ["StreamingStep", "export_onnx", "state_shapes"]
@@ -38,6 +38,9 @@ T_O = 250
 
 
 class _Windowed(nn.Module):
+    mean: torch.Tensor
+    std: torch.Tensor
+
     def __init__(self, model: TCN, norm: Normaliser) -> None:
         super().__init__()
         self.model = model
@@ -49,9 +52,10 @@ class _Windowed(nn.Module):
 
 
 def _convs(model: TCN) -> list[CausalConv1d]:
-    out = []
+    out: list[CausalConv1d] = []
     for b in model.blocks:
-        out += [b.conv1, b.conv2]  # type: ignore[list-item]
+        assert isinstance(b, ResidualBlock)
+        out += [b.conv1, b.conv2]
     return out
 
 
@@ -63,9 +67,12 @@ def state_shapes(model: TCN) -> list[tuple[int, int, int]]:
 class StreamingStep(nn.Module):
     """One tick of the TCN with its history as explicit tensors (export-friendly shift buffers)."""
 
+    mean: torch.Tensor
+    std: torch.Tensor
+
     def __init__(self, model: TCN, norm: Normaliser) -> None:
         super().__init__()
-        self.model = model
+        self.model: TCN = model
         self.register_buffer("mean", torch.tensor(norm.mean, dtype=torch.float32)[None, :])
         self.register_buffer("std", torch.tensor(norm.std, dtype=torch.float32)[None, :])
 
@@ -74,6 +81,7 @@ class StreamingStep(nn.Module):
         new_states = []
         i = 0
         for block in self.model.blocks:
+            assert isinstance(block, ResidualBlock)
             inp = h
             for conv in (block.conv1, block.conv2):
                 window = torch.cat([states[i], h], dim=2)  # (1, c_in, (k-1)d + 1)
