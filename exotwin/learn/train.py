@@ -10,7 +10,7 @@ whose context is capped at T_o = 250, scores the last 128 positions of 250-step 
 
 A model folder holds `model.pt` (weights), `config.json` (architecture, sizes, feature order,
 T_o, T_p, training settings, format version), `normaliser.json`, `curve.csv` (epoch, train and
-validation loss) and `checkpoint.pt` (weights + optimiser, for resuming).
+validation loss, validation R², seconds) and `checkpoint.pt` (weights + optimiser, for resuming).
 """
 
 from __future__ import annotations
@@ -130,7 +130,7 @@ def train(
     }
     (out / "config.json").write_text(json.dumps(config, indent=2))
     (out / "normaliser.json").write_text(json.dumps(norm.to_dict(), indent=2))
-    curve = ["epoch,train_loss,val_loss,seconds"]
+    curve = ["epoch,train_loss,val_loss,val_r2,seconds"]
     start = time.perf_counter()
     best = math.inf
     bar = tqdm(total=cfg.epochs * steps_per_epoch, unit="step", disable=(None if progress is None else not progress))
@@ -154,8 +154,11 @@ def train(
             opt.step()
             losses.append(loss.item())
             bar.update(1)
-        val = metrics(model, val_seqs, norm, cfg.arch)["mse"]
-        curve.append(f"{epoch},{np.mean(losses):.6g},{val:.6g},{time.perf_counter() - start:.1f}")
+        val_metrics = metrics(model, val_seqs, norm, cfg.arch)
+        val = val_metrics["mse"]
+        curve.append(
+            f"{epoch},{np.mean(losses):.6g},{val:.6g},{val_metrics['r2']:.4f},{time.perf_counter() - start:.1f}"
+        )
         bar.set_postfix(train=f"{np.mean(losses):.4f}", val=f"{val:.4f}")
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch}, out / "checkpoint.pt")
         if val < best:
