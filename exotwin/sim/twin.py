@@ -217,7 +217,6 @@ class Twin:
         self._block_start = -1
         self._block_controls = np.zeros((0, self._ncontrol))
         self._block_plan: GaitPlan | None = None
-        self._t_max = cfg.duration_s
 
     # -- indices ---------------------------------------------------------------------------
     def _index(self) -> None:
@@ -379,7 +378,6 @@ class Twin:
         mujoco.mj_getState(m, d, self._state[0], self._state_spec)
         self._warmstart = np.zeros((1, m.nv))
         self._tick = 0
-        self._reset_done = True
         return self._advance(0, 1, np.zeros(2)).sample(0)
 
     def step(self, torque_left_nm: float, torque_right_nm: float) -> TwinSample:
@@ -393,10 +391,7 @@ class Twin:
         if not np.all(np.isfinite(cmd)):
             raise ConfigError(f"motor torque must be finite, got {cmd.tolist()}")
         if self.config.exo:
-            velocity = self._state[0, 1 + self.model.nq + self._exo_dof]
-            cmd = np.array(
-                [_limit_one(float(c), float(v), self.torque_limit_nm) for c, v in zip(cmd, velocity, strict=True)]
-            )
+            cmd = self._limit(cmd, self._state[0, 1 + self.model.nq + self._exo_dof])
         self._tick += 1
         return self._advance((self._tick - 1) * self._n + 1, self._n, cmd).sample(0)
 
