@@ -97,3 +97,8 @@ def test_cli_dataset_train_evaluate(tmp_path, capsys):
     assert "R²" in out and json.loads((tmp_path / "e.json").read_text())["overall"]["n"] > 0
     assert main(["dataset", "--out", str(d), "--tasks", "flying"]) == 2
     assert "unknown task" in capsys.readouterr().err
+
+
+def test_training_summary_reports_throughput(dataset, tmp_path):
+    s = train(dataset, tmp_path / "t", TrainConfig(epochs=1, threads=1, model_kwargs={"channels": 16}), progress=False)
+    assert s["train_targets_per_s"] > 0 and s["epochs"] == 1

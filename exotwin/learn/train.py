@@ -168,11 +168,13 @@ def train(
         if cfg.max_minutes is not None and time.perf_counter() - start > 60 * cfg.max_minutes:
             break
     bar.close()
+    seconds = time.perf_counter() - start
     return {
         "epochs": epoch,
         "best_val_mse": best,
-        "seconds": time.perf_counter() - start,
+        "seconds": seconds,
         "parameters": config["parameters"],
+        "train_targets_per_s": epoch * steps_per_epoch * cfg.batch_targets / seconds,
     }
 
 
