@@ -185,8 +185,8 @@ static int solve_one(const params_t *p, int L, double q0, double v0, const doubl
         memcpy(B, Bn, sizeof(double) * 2 * L);
         cost = cn;
         /* Gauss-Newton converges linearly: the next step is about step^2 / previous step, and
-         * the distance to the optimum about that too. Stop when it is below tol. */
-        if (step_max < tol || (it > 1 && alpha == 1.0 && step_max < prev_step && step_max * step_max < tol * prev_step)) return it;
+         * the distance to the optimum about that too. Stop when it is below tol / 10. */
+        if (step_max < tol || (it > 1 && alpha == 1.0 && step_max < prev_step && step_max * step_max < 0.1 * tol * prev_step)) return it;
         prev_step = step_max;
     }
     return -max_iter;
