@@ -102,3 +102,10 @@ def test_cli_dataset_train_evaluate(tmp_path, capsys):
 def test_training_summary_reports_throughput(dataset, tmp_path):
     s = train(dataset, tmp_path / "t", TrainConfig(epochs=1, threads=1, model_kwargs={"channels": 16}), progress=False)
     assert s["train_targets_per_s"] > 0 and s["epochs"] == 1
+
+
+def test_time_budget_is_checked_every_step(dataset, tmp_path):
+    """A 3 s budget ends training within about a step and a validation pass of it."""
+    cfg = TrainConfig(epochs=1000, max_minutes=0.05, threads=1, model_kwargs={"channels": 16})
+    s = train(dataset, tmp_path / "budget", cfg, progress=False)
+    assert s["epochs"] < 1000 and s["seconds"] < 3.0 + 5.0

@@ -133,6 +133,11 @@ def train(
     curve = ["epoch,train_loss,val_loss,val_r2,seconds"]
     start = time.perf_counter()
     best = math.inf
+    steps_done = 0
+
+    def out_of_time() -> bool:
+        return cfg.max_minutes is not None and time.perf_counter() - start > 60 * cfg.max_minutes
+
     bar = tqdm(total=cfg.epochs * steps_per_epoch, unit="step", disable=(None if progress is None else not progress))
     for epoch in range(1, cfg.epochs + 1):
         model.train()
@@ -153,7 +158,10 @@ def train(
             loss.backward()
             opt.step()
             losses.append(loss.item())
+            steps_done += 1
             bar.update(1)
+            if out_of_time():
+                break
         val_metrics = metrics(model, val_seqs, norm, cfg.arch)
         val = val_metrics["mse"]
         curve.append(
@@ -165,7 +173,7 @@ def train(
             best = val
             torch.save(model.state_dict(), out / "model.pt")
         (out / "curve.csv").write_text("\n".join(curve) + "\n")
-        if cfg.max_minutes is not None and time.perf_counter() - start > 60 * cfg.max_minutes:
+        if out_of_time():
             break
     bar.close()
     seconds = time.perf_counter() - start
@@ -174,7 +182,7 @@ def train(
         "best_val_mse": best,
         "seconds": seconds,
         "parameters": config["parameters"],
-        "train_targets_per_s": epoch * steps_per_epoch * cfg.batch_targets / seconds,
+        "train_targets_per_s": steps_done * cfg.batch_targets / seconds,
     }
 
 
