@@ -110,7 +110,6 @@ def test_paper_claims_on_level_walking(walks):
         tr = walks[v]
         res = estimate_labels(tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s)
         lab = res.torque_nm[:, 1]
-        q = tr.motor_angle_rad[: len(lab), 1]
         keep = tr.time_s[: len(lab)] >= 2.0
         peaks.append(np.percentile(np.abs(lab[keep]), 99))
         qd = tr.motor_velocity_rad_s[: len(lab), 1]
@@ -121,7 +120,6 @@ def test_paper_claims_on_level_walking(walks):
         gaps = np.array([np.min(np.abs(crossings - e)) for e in extrema]) * 0.01
         assert np.median(gaps) <= 0.12, f"{v} m/s: label zero crossings are {gaps} s from the angle's extrema"
         assert np.sign(lab[keep]).std() > 0.5  # it changes sign through the cycle
-        del q
     assert peaks[0] < peaks[1] < peaks[2], f"peak |label| must grow with speed, got {peaks}"
 
 
