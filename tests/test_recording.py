@@ -190,3 +190,24 @@ def test_exotwin_metadata_is_json(recorded):
     assert rec.metadata["exotwin_version"]
     assert rec.metadata["schedule"] == "0:1" and rec.metadata["terrain"] == "level"
     assert Path(rec.path) == path
+
+
+def test_unchunked_foreign_messages_are_decoded_not_dropped(tmp_path):
+    """An unchunked file from another writer (a different frame id) keeps every message."""
+    from mcap.writer import Writer
+
+    from exotwin.io.ros2 import JOINT_STATE_DEF, encode_joint_state, joint_state_layout
+
+    layout = joint_state_layout(("hip_left", "hip_right"), frame_id="base_link")
+    path = tmp_path / "unchunked.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, use_chunking=False)
+        w.start(profile="ros2")
+        sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE_DEF.encode())
+        cid = w.register_channel("/exo/joint_states", "cdr", sid)
+        for i in range(4):
+            stamp = i * 10_000_000
+            w.add_message(cid, stamp, encode_joint_state(layout, stamp, [0.1 * i, 0.0], [0.0, 0.0], [0.0, 0.0]), stamp)
+        w.finish()
+    rec = read_recording(path)
+    np.testing.assert_allclose(rec.motor_angle_rad[:, 0], 0.1 * np.arange(4))

@@ -427,11 +427,11 @@ def _parse(p: Path, buf: bytes, size: int) -> Recording:
             ch = channels.get(cid)
             if ch is not None and ch.topic in TOPICS:
                 data = np.frombuffer(buf, np.uint8, count=length - 22, offset=body + 22)
-                decoded = (
-                    TOPICS[ch.topic].layout.decode(data[None]) if data.size == TOPICS[ch.topic].layout.size else None
-                )
-                if decoded is not None:
-                    ch.pieces.append(decoded)
+                if data.size == TOPICS[ch.topic].layout.size:
+                    ch.pieces.append(TOPICS[ch.topic].layout.decode(data[None]))
+                else:  # another writer's layout: decode it the slow, general way (never drop it)
+                    schema_id = next(k for k, v in schemas.items() if v[0] == ch.schema)
+                    ch.pieces.append(_decode_generic([data.tobytes()], ch.schema, schemas[schema_id][1], ch.topic))
         elif op in (_OP_DATA_END, _OP_FOOTER):
             finish_chunk()
             truncated = False

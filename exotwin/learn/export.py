@@ -32,7 +32,7 @@ from exotwin.learn.dataset import Normaliser
 from exotwin.learn.models import TCN, CausalConv1d, ResidualBlock
 from exotwin.types import N_FEATURES
 
-__all__ = ["StreamingStep", "export_onnx", "state_shapes"]
+__all__ = ["StreamingStep", "export_onnx", "state_shapes", "zero_states"]
 
 T_O = 250
 

@@ -110,7 +110,6 @@ class StreamingTCN:
         self.ticks += 1
         return h @ self.head_w + self.head_b
 
-    @torch.no_grad()
     def run(self, x: Array) -> Array:
         """Step through a whole sequence (T, 20) -> (T, 2) (for tests and offline use)."""
         return np.stack([self.step(row) for row in np.asarray(x)])
