@@ -121,6 +121,11 @@ class Observation:
         time_s: sample time, s (simulation time from 0, or the backend's monotonic clock).
         thigh_left, thigh_right, torso: the three IMUs (MPU-9250 on the device).
         hip_left, hip_right: the two AK80-9 actuators.
+        imu_stamp_s: when the newest IMU sample was taken (backend clock), s; None: at time_s.
+        motor_stamp_s: when the oldest of the two newest motor replies arrived, s; None: at time_s.
+        device_faults: what the backend saw go wrong since the previous read ("CAN error frame",
+            "bad CRC", "TCP disconnected", ...); the safety layer latches a fault on any of them.
+            Faults travel with the data so none is lost in a listener thread.
     """
 
     time_s: float
@@ -129,9 +134,16 @@ class Observation:
     torso: ImuReading
     hip_left: MotorReading
     hip_right: MotorReading
+    imu_stamp_s: float | None = None
+    motor_stamp_s: float | None = None
+    device_faults: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "time_s", float(self.time_s))
+        for name in ("imu_stamp_s", "motor_stamp_s"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "device_faults", tuple(str(f) for f in self.device_faults))
         for name in IMU_NAMES:
             if not isinstance(getattr(self, name), ImuReading):
                 raise ConfigError(f"Observation.{name} must be an ImuReading, got {type(getattr(self, name)).__name__}")
@@ -140,6 +152,16 @@ class Observation:
                 raise ConfigError(
                     f"Observation.{name} must be a MotorReading, got {type(getattr(self, name)).__name__}"
                 )
+
+    @property
+    def imu_age_s(self) -> float:
+        """Age of the newest IMU sample at `time_s`, s (0 when the backend gives no stamp)."""
+        return 0.0 if self.imu_stamp_s is None else self.time_s - self.imu_stamp_s
+
+    @property
+    def motor_age_s(self) -> float:
+        """Age of the older motor reply at `time_s`, s (0 when the backend gives no stamp)."""
+        return 0.0 if self.motor_stamp_s is None else self.time_s - self.motor_stamp_s
 
     def features(self) -> FloatArray:
         """The paper's 20-feature vector in `FEATURE_NAMES` order, shape (20,)."""

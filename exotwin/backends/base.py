@@ -62,6 +62,16 @@ class Backend(abc.ABC):
         """Free the device (sockets, buses, simulators). Called once by `close`, after the
         zero-torque command."""
 
+    @property
+    def realtime(self) -> bool:
+        """True when time advances with the wall clock (hardware): `run_loop` then paces ticks.
+        False when each `command` advances time (simulation, replay): the loop runs flat out."""
+        return False
+
+    def record_extras(self, recorder: object, stamp_ns: int) -> None:
+        """Write what only this backend knows (the twin's ground truth) for the current tick.
+        Default: nothing."""
+
     # -- the contract ----------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> Observation:
         """Start (or restart) a session; returns the first observation.

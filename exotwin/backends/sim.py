@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from exotwin.backends.base import Backend
 from exotwin.errors import BackendError
 from exotwin.sim.twin import Twin, TwinConfig, TwinSample
@@ -67,6 +69,16 @@ class SimBackend(Backend):
 
     def _release(self) -> None:
         self.last_sample = None
+
+    def record_extras(self, recorder: object, stamp_ns: int) -> None:
+        """The twin's truth for the tick: human joints, interaction torque, gait phase."""
+        s = self.last_sample
+        if s is None or not hasattr(recorder, "write_joints"):
+            return
+        rec: Any = recorder
+        rec.write_joints("/exo/interaction", stamp_ns, effort=s.interaction_torque_nm)
+        rec.write_joints("/human/joint_states", stamp_ns, s.human_angle_rad, s.human_velocity_rad_s, s.human_torque_nm)
+        rec.write_joints("/gait/phase", stamp_ns, position=s.phase)
 
     @property
     def ground_truth(self) -> TwinSample:

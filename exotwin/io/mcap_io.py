@@ -14,6 +14,10 @@ topic                 type                         content
 /exo/interaction      sensor_msgs/msg/JointState   effort = torque of exo on person (twin), N·m
 /human/joint_states   sensor_msgs/msg/JointState   hips and knees of the person (twin truth)
 /gait/phase           sensor_msgs/msg/JointState   position = gait phase in [0, 1) (twin truth)
+/exo/torque_predict   sensor_msgs/msg/JointState   effort = the policy's raw output, N·m
+/exo/controller       sensor_msgs/msg/JointState   position = assist_gain, fault_latched,
+                                                   stopped, compute_ms, late_ms (per tick)
+/exo/faults           JSON (`exotwin/Fault`)       one message per fault: time_s, code, reason
 ====================  ===========================  ==========================================
 
 A metadata record named `exotwin` holds the run's settings (each value JSON-encoded).
@@ -52,13 +56,14 @@ from exotwin.io.ros2 import (
 )
 from exotwin.types import IMU_NAMES, features_from_arrays
 
-__all__ = ["TOPICS", "Recorder", "Recording", "read_recording", "recording_summary"]
+__all__ = ["CONTROLLER_FIELDS", "FAULT_TOPIC", "TOPICS", "Recorder", "Recording", "read_recording", "recording_summary"]
 
 FloatArray = npt.NDArray[np.float64]
 MOTORS = ("hip_left", "hip_right")
 HUMAN_JOINTS = ("hip_left", "hip_right", "knee_left", "knee_right")
 IMU_TOPICS = {name: f"/imu/{name}" for name in IMU_NAMES}
 IMU_FRAMES = {name: f"imu_{name}" for name in IMU_NAMES}
+CONTROLLER_FIELDS = ("assist_gain", "fault_latched", "stopped", "compute_ms", "late_ms")
 
 
 @dataclass(frozen=True)
@@ -75,7 +80,16 @@ TOPICS: dict[str, _Topic] = {
     "/exo/interaction": _Topic("sensor_msgs/msg/JointState", joint_state_layout(MOTORS, ("effort",))),
     "/human/joint_states": _Topic("sensor_msgs/msg/JointState", joint_state_layout(HUMAN_JOINTS)),
     "/gait/phase": _Topic("sensor_msgs/msg/JointState", joint_state_layout(("left", "right"), ("position",))),
+    "/exo/torque_predict": _Topic("sensor_msgs/msg/JointState", joint_state_layout(MOTORS, ("effort",))),
+    "/exo/controller": _Topic("sensor_msgs/msg/JointState", joint_state_layout(CONTROLLER_FIELDS, ("position",))),
 }
+FAULT_TOPIC = "/exo/faults"
+_FAULT_SCHEMA = json.dumps(
+    {
+        "type": "object",
+        "properties": {"time_s": {"type": "number"}, "code": {"type": "string"}, "reason": {"type": "string"}},
+    }
+)
 _DEFS = {"sensor_msgs/msg/Imu": IMU_DEF, "sensor_msgs/msg/JointState": JOINT_STATE_DEF}
 
 
@@ -116,9 +130,15 @@ class Recorder:
         }
         self._channels: dict[str, int] = {}
         for topic in topics or tuple(TOPICS):
+            if topic == FAULT_TOPIC:
+                continue
             if topic not in TOPICS:
                 raise RecordingError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}")
             self._channels[topic] = self._writer.register_channel(topic, "cdr", schema_ids[TOPICS[topic].schema])
+        self._fault_channel: int | None = None
+        if topics is None or FAULT_TOPIC in topics:
+            sid = self._writer.register_schema("exotwin/Fault", "jsonschema", _FAULT_SCHEMA.encode())
+            self._fault_channel = self._writer.register_channel(FAULT_TOPIC, "json", sid)
         self._writer.flush()
         self._flush_interval_s = float(flush_interval_s)
         self._last_flush = time.monotonic()
@@ -153,6 +173,20 @@ class Recorder:
     ) -> None:
         """One JointState sample on `topic` (fields as the topic's layout has them)."""
         self._add(topic, stamp_ns, encode_joint_state(TOPICS[topic].layout, stamp_ns, position, velocity, effort))
+
+    def write_fault(self, stamp_ns: int, fault: Mapping[str, Any]) -> None:
+        """One fault event (time_s, code, reason) on /exo/faults, flushed at once."""
+        if self._fault_channel is None:
+            return
+        self._writer.add_message(self._fault_channel, stamp_ns, json.dumps(dict(fault)).encode(), stamp_ns, self._seq)
+        self.flush()
+
+    def flush(self) -> None:
+        """Finish the open chunk and flush the file (what is written so far survives a crash)."""
+        if not self._closed:
+            self._writer.flush()
+            self._file.flush()
+            self._last_flush = time.monotonic()
 
     def end_tick(self) -> None:
         """Call once per tick: counts the sequence and flushes on the wall-clock interval."""
@@ -215,6 +249,7 @@ class _Channel:
     topic: str
     schema: str
     pieces: list[dict[str, FloatArray]] = field(default_factory=list)
+    events: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -231,6 +266,9 @@ class Recording:
         command_nm: (N, 2) commanded torque; label_nm: (N, 2) estimated torque labels.
         interaction_torque_nm: (N, 2); human_angle_rad, human_velocity_rad_s, human_torque_nm:
             (N, 4) hips and knees; phase: (N, 2) left, right.
+        prediction_nm: (N, 2) the policy's raw output; controller: (N, 5) per tick
+            `CONTROLLER_FIELDS` (assist_gain, fault_latched, stopped, compute_ms, late_ms).
+        faults: fault events (dicts with time_s, code, reason), oldest first.
         truncated: the file ended early (a writer that died); data up to the cut is here.
     """
 
@@ -250,6 +288,9 @@ class Recording:
     phase: FloatArray | None
     truncated: bool = False
     topics: dict[str, int] = field(default_factory=dict)
+    prediction_nm: FloatArray | None = None
+    controller: FloatArray | None = None
+    faults: list[dict[str, Any]] = field(default_factory=list)
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -373,6 +414,11 @@ def _parse(p: Path, buf: bytes, size: int) -> Recording:
             index = _walk_chunk(chunk, schemas, channels)
         for cid, offsets in index.items():
             ch = channels.get(cid)
+            if ch is not None and ch.topic == FAULT_TOPIC:
+                for o in np.sort(offsets).tolist():
+                    (n,) = struct.unpack_from("<Q", chunk.data, o + 1)
+                    ch.events.append(_json_event(bytes(chunk[o + 31 : o + 9 + n])))
+                continue
             if ch is None or ch.topic not in TOPICS:
                 continue
             decoded = _decode_uniform(chunk, np.sort(offsets), TOPICS[ch.topic].layout)
@@ -425,7 +471,9 @@ def _parse(p: Path, buf: bytes, size: int) -> Recording:
         elif op == _OP_MESSAGE:
             (cid,) = struct.unpack_from("<H", buf, body)
             ch = channels.get(cid)
-            if ch is not None and ch.topic in TOPICS:
+            if ch is not None and ch.topic == FAULT_TOPIC:
+                ch.events.append(_json_event(bytes(buf[body + 22 : body + length])))
+            elif ch is not None and ch.topic in TOPICS:
                 data = np.frombuffer(buf, np.uint8, count=length - 22, offset=body + 22)
                 if data.size == TOPICS[ch.topic].layout.size:
                     ch.pieces.append(TOPICS[ch.topic].layout.decode(data[None]))
@@ -439,6 +487,14 @@ def _parse(p: Path, buf: bytes, size: int) -> Recording:
         at = body + length
     finish_chunk()
     return _assemble(p, channels, metadata, truncated)
+
+
+def _json_event(raw: bytes) -> dict[str, Any]:
+    try:
+        event = json.loads(raw)
+    except ValueError:
+        return {"time_s": float("nan"), "code": "unreadable", "reason": raw[:80].decode(errors="replace")}
+    return event if isinstance(event, dict) else {"time_s": float("nan"), "code": "unreadable", "reason": str(event)}
 
 
 def _walk_chunk(
@@ -517,6 +573,12 @@ def _assemble(p: Path, channels: dict[int, _Channel], metadata: dict[str, Any], 
         phase=aligned("/gait/phase", "position", 2),
         truncated=truncated,
         topics={t: len(v["stamp_ns"]) for t, v in by_topic.items()},
+        prediction_nm=aligned("/exo/torque_predict", "effort", 2),
+        controller=aligned("/exo/controller", "position", len(CONTROLLER_FIELDS)),
+        faults=sorted(
+            (e for ch in channels.values() if ch.topic == FAULT_TOPIC for e in ch.events),
+            key=lambda e: e.get("time_s", 0.0) if isinstance(e.get("time_s"), (int, float)) else 0.0,
+        ),
     )
 
 
