@@ -62,6 +62,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     _check_writable(out)
     config = _twin_config(args)
+    if args.controller != "zero":
+        from exotwin.backends.sim import SimBackend
+
+        if args.no_exo:
+            raise ConfigError("--controller needs the exoskeleton; drop --no-exo")
+        t0 = time.perf_counter()
+        report = _run_controller(args, SimBackend(config), out, config.to_dict())
+        wall = time.perf_counter() - t0
+        print(f"wrote {out}: {report.ticks} ticks with {args.controller} in the loop, {config.duration_s:g} s simulated "
+              f"in {wall:.1f} s; max |torque| {report.max_abs_command_nm:.2f} N·m, {len(report.faults)} faults")  # fmt: skip
+        return 0
     t0 = time.perf_counter()
     trace = simulate(config, out, progress=None)
     wall = time.perf_counter() - t0
@@ -216,6 +227,137 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sim_options(p: argparse.ArgumentParser, duration: float) -> None:
+    p.add_argument("--speed", type=float, default=None, help="treadmill speed, m/s (default 1.0)")
+    p.add_argument("--schedule", default=None, help="speed schedule T:V,... in s:m/s, e.g. 0:1.0,30:1.4,60:0")
+    p.add_argument("--terrain", default="level", help="level | incline:DEG | stairs-up | stairs-down")
+    p.add_argument("--task", default="walk", help="walk | run | sit-to-stand | stand")
+    p.add_argument("--duration", type=float, default=duration, help=f"seconds (default {duration:g})")
+    p.add_argument("--subject", type=int, default=0, help="subject index in the seeded population (0 = nominal)")
+    p.add_argument("--seed", type=int, default=0, help="population and noise seed")
+    p.add_argument("--rate", type=float, default=100.0, help="sensing/control rate, Hz (divides 1000)")
+    p.add_argument("--no-noise", action="store_true", help="ideal sensors: no noise, bias, quantisation")
+
+
+def _safety_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--max-torque", type=float, default=None, help="torque limit, N·m (default 12)")
+    p.add_argument("--safety", default=None, help="a TOML file with a [safety] table (see docs/safety.md)")
+
+
+def _safety(args: argparse.Namespace) -> Any:
+    from exotwin.control import SafetyConfig
+
+    cfg = SafetyConfig.from_toml(args.safety) if args.safety else SafetyConfig()
+    return cfg if args.max_torque is None else cfg.with_max_torque(args.max_torque)
+
+
+def _backend(args: argparse.Namespace) -> Any:
+    kind, _, rest = args.backend.partition(":")
+    if kind == "sim":
+        from exotwin.backends.sim import SimBackend
+
+        args.no_exo = False
+        return SimBackend(_twin_config(args))
+    if kind == "replay":
+        from exotwin.backends.replay import ReplayBackend
+
+        if not rest:
+            raise ConfigError("--backend replay:FILE.mcap needs a recording")
+        return ReplayBackend(rest)
+    if kind == "tcp":
+        from exotwin.backends.tcp import TcpBackend, parse_address
+
+        host, port = parse_address(rest)
+        return TcpBackend(host, port, rate_hz=args.rate)
+    if kind == "can":
+        from exotwin.backends.can import CanBackend
+
+        imu: Any = None
+        if args.imu == "static":
+            from exotwin.backends.imu import StaticImuSource
+
+            imu = StaticImuSource()
+        elif args.imu:
+            from exotwin.backends.tcp import TcpImuSource, parse_address
+
+            if not args.imu.startswith("tcp:"):
+                raise ConfigError(f"--imu must be tcp:HOST:PORT or static, got {args.imu!r}")
+            imu = TcpImuSource(*parse_address(args.imu[4:]))
+        try:
+            ids = tuple(int(i) for i in args.motor_ids.split(","))
+        except ValueError as exc:
+            raise ConfigError(f"--motor-ids must be two integers like 1,2, got {args.motor_ids!r}") from exc
+        return CanBackend(rest or "can0", interface=args.interface, motor_ids=ids, firmware=args.firmware,
+                          imu_source=imu, require_imu=args.model != "zero", rate_hz=args.rate)  # fmt: skip
+    raise ConfigError(f"--backend {args.backend!r}: expected sim, replay:FILE, tcp:HOST:PORT or can:CHANNEL")
+
+
+def _status_printer(every_s: float = 0.5) -> Any:
+    state = {"wall": time.perf_counter(), "ticks": 0, "t": 0.0}
+
+    def on_tick(i: int, obs: Any, cmd: Any) -> None:
+        now = time.perf_counter()
+        if now - state["wall"] < every_s:
+            return
+        rate = (i + 1 - state["ticks"]) / (now - state["wall"])
+        state.update(wall=now, ticks=i + 1)
+        print(f"\r  t {obs.time_s:7.2f} s  {rate:7.0f} ticks/s  torque {cmd.left_nm:+6.2f} {cmd.right_nm:+6.2f} N·m   ",
+              end="", file=sys.stderr, flush=True)  # fmt: skip
+
+    return on_tick
+
+
+def _run_controller(args: argparse.Namespace, backend: Any, record: Path | None, metadata: dict[str, Any]) -> Any:
+    from exotwin.control import AssistController, load_policy, run_loop
+    from exotwin.io import Recorder
+
+    policy = load_policy(args.model if hasattr(args, "model") else args.controller)
+    safety = _safety(args)
+    rate = 1.0 / backend.control_period_s if not backend.realtime else args.rate
+    controller = AssistController(policy, safety, rate_hz=rate)
+    meta = {**metadata, "controller": policy.name, "safety": dict(safety.__dict__), "backend": type(backend).__name__}
+    show = not getattr(args, "quiet", True) and sys.stderr.isatty()
+    recorder = Recorder(record, meta) if record is not None else None
+    try:
+        report = run_loop(backend, controller, rate, args.duration, recorder, seed=args.seed,
+                          on_tick=_status_printer() if show else None)  # fmt: skip
+    finally:
+        if recorder is not None:
+            recorder.close()
+    if show:
+        print(file=sys.stderr)
+    return report
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    record = Path(args.record) if args.record else None
+    if record is not None:
+        _check_writable(record)
+    backend = _backend(args)
+    meta: dict[str, Any] = {"backend_spec": args.backend}
+    if hasattr(backend, "twin"):
+        meta.update(backend.twin.config.to_dict())
+    report = _run_controller(args, backend, record, meta)
+    print(report.summary())
+    if record is not None:
+        print(f"recorded {record}")
+    return 3 if report.faults else 0
+
+
+def _cmd_bridge_sim(args: argparse.Namespace) -> int:
+    from exotwin.backends.bridge_sim import BridgeSim
+
+    args.no_exo = False
+    server = BridgeSim(_twin_config(args), host=args.host, port=args.port, lockstep=not args.realtime, seed=args.seed)
+    mode = "realtime" if args.realtime else "lockstep"
+    print(f"bridge-sim: serving the twin on {server.host}:{server.port} ({mode}, protocol v1); Ctrl-C to stop", flush=True)
+    try:
+        server.serve_forever()
+    finally:
+        server.stop()
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="exotwin", description="A simulation-first digital twin of a hip exoskeleton.")
     ap.add_argument("--version", action="version", version=f"exotwin {__version__}")
@@ -223,17 +365,35 @@ def _parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="simulate walking in the exoskeleton and record MCAP")
     sim.add_argument("--out", required=True, help="output recording, FILE.mcap")
-    sim.add_argument("--speed", type=float, default=None, help="treadmill speed, m/s (default 1.0)")
-    sim.add_argument("--schedule", default=None, help="speed schedule T:V,... in s:m/s, e.g. 0:1.0,30:1.4,60:0")
-    sim.add_argument("--terrain", default="level", help="level | incline:DEG | stairs-up | stairs-down")
-    sim.add_argument("--task", default="walk", help="walk | run | sit-to-stand | stand")
-    sim.add_argument("--duration", type=float, default=10.0, help="seconds to simulate (default 10)")
-    sim.add_argument("--subject", type=int, default=0, help="subject index in the seeded population (0 = nominal)")
-    sim.add_argument("--seed", type=int, default=0, help="population and noise seed")
-    sim.add_argument("--rate", type=float, default=100.0, help="sensing/control rate, Hz (divides 1000)")
-    sim.add_argument("--no-noise", action="store_true", help="ideal sensors: no noise, bias, quantisation")
+    _sim_options(sim, duration=10.0)
     sim.add_argument("--no-exo", action="store_true", help="the person alone (paper's 'No exo')")
+    sim.add_argument(
+        "--controller", default="zero", help="zero (motors transparent, default) | MODEL folder | streaming .onnx"
+    )
+    _safety_options(sim)
     sim.set_defaults(func=_cmd_simulate)
+
+    run = sub.add_parser("run", help="run the assistance controller on a backend (sim, replay, TCP bridge, CAN)")
+    run.add_argument(
+        "--backend", default="sim", help="sim | replay:FILE.mcap | tcp:HOST:PORT | can:CHANNEL (default sim)"
+    )
+    run.add_argument("--model", required=True, help="zero | MODEL folder (exotwin train) | streaming .onnx")
+    run.add_argument("--record", default=None, help="record every tick to OUT.mcap")
+    _sim_options(run, duration=20.0)
+    _safety_options(run)
+    run.add_argument("--imu", default=None, help="CAN only: the IMU source, tcp:HOST:PORT or static (bench)")
+    run.add_argument("--firmware", default="legacy", help="CAN only: legacy | v1.1 | v2.0 | v3 | auto")
+    run.add_argument("--motor-ids", default="1,2", help="CAN only: ids of the left and right motors")
+    run.add_argument("--interface", default="socketcan", help="CAN only: python-can interface (default socketcan)")
+    run.add_argument("--quiet", action="store_true", help="no live status line")
+    run.set_defaults(func=_cmd_run)
+
+    br = sub.add_parser("bridge-sim", help="serve the twin over the TCP bridge protocol (the microcontroller side)")
+    br.add_argument("--port", type=int, default=5555, help="TCP port (default 5555; 0 picks a free one)")
+    br.add_argument("--host", default="127.0.0.1", help="address to listen on (default loopback)")
+    br.add_argument("--realtime", action="store_true", help="tick on the clock like firmware (default: lockstep)")
+    _sim_options(br, duration=3600.0)
+    br.set_defaults(func=_cmd_bridge_sim)
 
     info = sub.add_parser("info", help="summarise a recording")
     info.add_argument("file", help="a .mcap recording")

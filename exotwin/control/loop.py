@@ -195,6 +195,8 @@ def run_loop(
                         if now < deadline:
                             time.sleep(deadline - now)
                         late = max(0.0, time.perf_counter() - deadline)
+                        if late > period:  # far behind: re-anchor instead of bursting to catch up
+                            deadline = time.perf_counter()
                         obs = backend.read() if i else obs
                         controller.report_overrun(late, obs.time_s)
                     elif i:
@@ -219,8 +221,6 @@ def run_loop(
                     report.ticks = i + 1
                     if paced:
                         deadline += period
-                        if time.perf_counter() - deadline > period:  # far behind: skip, do not burst
-                            deadline = time.perf_counter()
                 report.stop_reason = "duration"
             except KeyboardInterrupt:
                 report.stop_reason = "interrupted"
