@@ -350,7 +350,9 @@ def _cmd_bridge_sim(args: argparse.Namespace) -> int:
     args.no_exo = False
     server = BridgeSim(_twin_config(args), host=args.host, port=args.port, lockstep=not args.realtime, seed=args.seed)
     mode = "realtime" if args.realtime else "lockstep"
-    print(f"bridge-sim: serving the twin on {server.host}:{server.port} ({mode}, protocol v1); Ctrl-C to stop", flush=True)
+    print(
+        f"bridge-sim: serving the twin on {server.host}:{server.port} ({mode}, protocol v1); Ctrl-C to stop", flush=True
+    )
     try:
         server.serve_forever()
     finally:

@@ -68,7 +68,10 @@ def corr_inverse_dynamics(trace, lab: np.ndarray, cfg: EstimatorConfig) -> float
 
 
 def main() -> None:
-    traces = {v: simulate(TwinConfig(schedule=SpeedSchedule.constant(v), duration_s=30.0, seed=1), progress=False) for v in SPEEDS}
+    traces = {
+        v: simulate(TwinConfig(schedule=SpeedSchedule.constant(v), duration_s=30.0, seed=1), progress=False)
+        for v in SPEEDS
+    }
     base = EstimatorConfig()
     out: dict[str, dict[str, object]] = {"defaults": base.to_dict()}
     default_labels = {v: labels(tr, base) for v, tr in traces.items()}
@@ -79,7 +82,9 @@ def main() -> None:
     integ: dict[str, object] = {}
     for name, cfg in [("euler", replace(base, integrator="euler")), ("semi-implicit", replace(base, integrator="semi-implicit")),
                       ("rk4 x1", replace(base, substeps=1)), ("rk4 x2 (default)", base), ("rk4 x4", replace(base, substeps=4))]:  # fmt: skip
-        integ[name] = {f"{v}": rel_rms(labels(tr, cfg) if cfg != base else default_labels[v], exact[v]) for v, tr in traces.items()}
+        integ[name] = {
+            f"{v}": rel_rms(labels(tr, cfg) if cfg != base else default_labels[v], exact[v]) for v, tr in traces.items()
+        }
     out["integrator_rel_rms_vs_continuous"] = integ
 
     flipped = replace(base, params=ExoParams(gravity_sign=-1.0))
@@ -133,13 +138,23 @@ def main() -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
     axes[0].plot(windows, [out["window_peak_nm"][str(L)] for L in windows], "o-", label="99th pct |label|, N·m")  # type: ignore[index]
-    axes[0].plot(windows, [out["window_corr_with_inverse_dynamics"][str(L)] for L in windows], "s-", label="corr. with M qdd + K1 qd + G sin q")  # type: ignore[index]
+    axes[0].plot(
+        windows,
+        [out["window_corr_with_inverse_dynamics"][str(L)] for L in windows],
+        "s-",
+        label="corr. with M qdd + K1 qd + G sin q",
+    )  # type: ignore[index]
     axes[0].set(xscale="log", xlabel="window L, steps (100 Hz)", title="Labels vs window length (1.0 m/s)")
     axes[0].axvline(25, color="0.6", ls=":")
     axes[0].legend()
     for name in ("cq", "cv", "cp", "ca"):
         axes[1].plot(factors, [weights[name][str(f)] for f in factors], "o-", label=name)
-    axes[1].set(xscale="log", xlabel="weight / default", ylabel="relative RMS change of the labels", title="Labels vs each weight")
+    axes[1].set(
+        xscale="log",
+        xlabel="weight / default",
+        ylabel="relative RMS change of the labels",
+        title="Labels vs each weight",
+    )
     axes[1].legend()
     fig.tight_layout()
     fig.savefig(ROOT / "docs" / "figures" / "estimation_sensitivity.png")

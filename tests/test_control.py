@@ -26,7 +26,9 @@ from exotwin.types import ImuReading, MotorReading, Observation, TorqueCommand
 UP = ImuReading((0.0, 0.0, 9.81), (0.0, 0.0, 0.0))
 
 
-def obs(t: float, q: float = 0.2, qd: float = 2.0, temp: float | None = 30.0, code: int = 0, **kw: object) -> Observation:
+def obs(
+    t: float, q: float = 0.2, qd: float = 2.0, temp: float | None = 30.0, code: int = 0, **kw: object
+) -> Observation:
     m = MotorReading(q, qd, 0.0, temp, code)
     return Observation(t, UP, UP, UP, m, m, **kw)  # type: ignore[arg-type]
 
@@ -133,8 +135,17 @@ def _healthy(ctl: AssistController) -> None:
     ("bad", "code"),
     [
         (lambda t: obs(t, q=float("nan")), Fault.NONFINITE_INPUT),
-        (lambda t: Observation(t, ImuReading((math.inf, 0, 9.8), (0, 0, 0)), UP, UP,
-                               MotorReading(0.1, 1.0, 0.0), MotorReading(0.1, 1.0, 0.0)), Fault.NONFINITE_INPUT),  # fmt: skip
+        (
+            lambda t: Observation(
+                t,
+                ImuReading((math.inf, 0, 9.8), (0, 0, 0)),
+                UP,
+                UP,
+                MotorReading(0.1, 1.0, 0.0),
+                MotorReading(0.1, 1.0, 0.0),
+            ),
+            Fault.NONFINITE_INPUT,
+        ),
         (lambda t: obs(t, q=math.radians(140)), Fault.ANGLE_ENVELOPE),
         (lambda t: obs(t, qd=20.0), Fault.VELOCITY_ENVELOPE),
         (lambda t: obs(t, temp=80.0), Fault.OVER_TEMPERATURE),

@@ -59,7 +59,7 @@ def test_a_ros2_tool_decodes_the_same_values(recorded):
             assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
             assert message.log_time == decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec
             seen.setdefault(channel.topic, []).append(decoded)
-    assert set(seen) == {t for t in TOPICS if t != "/exo/torque_label"}
+    assert set(seen) == {t for t in TOPICS if t not in ("/exo/torque_label", "/exo/torque_predict", "/exo/controller")}
     imu = seen["/imu/thigh_right"][123]
     assert imu.header.frame_id == "imu_thigh_right"
     assert imu.orientation_covariance[0] == -1.0  # REP-145: orientation unknown

@@ -187,7 +187,16 @@ def pack_command(cmd: MitCommand, p: AK80Params = FIRMWARES["legacy"]) -> bytes:
     """Legacy MIT command, 8 bytes: p16 | v12 | kp12 | kd12 | t12 (values clamped to range)."""
     pu, vu, kpu, kdu, tu = _fields(cmd, p)
     return bytes(
-        [pu >> 8, pu & 0xFF, vu >> 4, ((vu & 0xF) << 4) | (kpu >> 8), kpu & 0xFF, kdu >> 4, ((kdu & 0xF) << 4) | (tu >> 8), tu & 0xFF]
+        [
+            pu >> 8,
+            pu & 0xFF,
+            vu >> 4,
+            ((vu & 0xF) << 4) | (kpu >> 8),
+            kpu & 0xFF,
+            kdu >> 4,
+            ((kdu & 0xF) << 4) | (tu >> 8),
+            tu & 0xFF,
+        ]
     )
 
 
@@ -220,7 +229,16 @@ def pack_command_v3(cmd: MitCommand, p: AK80Params = FIRMWARES["v3"]) -> bytes:
     """V3.0 MIT command (Kp first): kp12 | kd12 | p16 | v12 | t12, 8 bytes."""
     pu, vu, kpu, kdu, tu = _fields(cmd, p)
     return bytes(
-        [kpu >> 4, ((kpu & 0xF) << 4) | (kdu >> 8), kdu & 0xFF, pu >> 8, pu & 0xFF, vu >> 4, ((vu & 0xF) << 4) | (tu >> 8), tu & 0xFF]
+        [
+            kpu >> 4,
+            ((kpu & 0xF) << 4) | (kdu >> 8),
+            kdu & 0xFF,
+            pu >> 8,
+            pu & 0xFF,
+            vu >> 4,
+            ((vu & 0xF) << 4) | (tu >> 8),
+            tu & 0xFF,
+        ]
     )
 
 
@@ -259,7 +277,9 @@ def pack_reply(
     vu = float_to_uint(velocity_rad_s, -p.v_max_rad_s, p.v_max_rad_s, 12)
     iu = float_to_uint(torque_nm / p.reply_torque_scale, -p.t_max_nm, p.t_max_nm, 12)
     temp = min(max(round(temperature_c + p.temperature_offset_c), 0), 255)
-    return bytes([motor_id, pu >> 8, pu & 0xFF, vu >> 4, ((vu & 0xF) << 4) | (iu >> 8), iu & 0xFF, temp, error_code & 0xFF])
+    return bytes(
+        [motor_id, pu >> 8, pu & 0xFF, vu >> 4, ((vu & 0xF) << 4) | (iu >> 8), iu & 0xFF, temp, error_code & 0xFF]
+    )
 
 
 def unpack_reply(data: bytes, p: AK80Params = FIRMWARES["legacy"]) -> MotorReply:

@@ -71,6 +71,7 @@ class Backend(abc.ABC):
     def record_extras(self, recorder: object, stamp_ns: int) -> None:
         """Write what only this backend knows (the twin's ground truth) for the current tick.
         Default: nothing."""
+        return None
 
     # -- the contract ----------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> Observation:

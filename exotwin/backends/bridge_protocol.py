@@ -139,7 +139,11 @@ class CommandPayload:
         return cls((left, right), ack, flags)
 
 
-PAYLOAD_SIZES = {FrameType.SENSOR: SensorPayload.STRUCT.size, FrameType.COMMAND: CommandPayload.STRUCT.size, FrameType.HEARTBEAT: 0}
+PAYLOAD_SIZES = {
+    FrameType.SENSOR: SensorPayload.STRUCT.size,
+    FrameType.COMMAND: CommandPayload.STRUCT.size,
+    FrameType.HEARTBEAT: 0,
+}
 
 
 @dataclass(frozen=True)
@@ -150,11 +154,15 @@ class Frame:
     payload: SensorPayload | CommandPayload | None = None
 
 
-def encode_frame(ftype: FrameType, sequence: int, timestamp_us: int, payload: SensorPayload | CommandPayload | None = None) -> bytes:
+def encode_frame(
+    ftype: FrameType, sequence: int, timestamp_us: int, payload: SensorPayload | CommandPayload | None = None
+) -> bytes:
     """One frame, CRC included."""
     body = b"" if payload is None else payload.pack()
     if len(body) != PAYLOAD_SIZES[FrameType(ftype)]:
-        raise ProtocolError(f"{FrameType(ftype).name} frame needs a {PAYLOAD_SIZES[FrameType(ftype)]}-byte payload, got {len(body)}")
+        raise ProtocolError(
+            f"{FrameType(ftype).name} frame needs a {PAYLOAD_SIZES[FrameType(ftype)]}-byte payload, got {len(body)}"
+        )
     head = HEADER.pack(MAGIC, VERSION, int(ftype), len(body), sequence & 0xFFFFFFFF, timestamp_us & 0xFFFFFFFFFFFFFFFF)
     data = head + body
     return data + CRC.pack(zlib.crc32(data))
@@ -185,7 +193,9 @@ def decode_frame(data: bytes) -> Frame:
     if magic != MAGIC:
         raise ProtocolError(f"bad magic {magic!r}, expected {MAGIC!r}")
     if version != VERSION:
-        raise ProtocolError(f"protocol version {version}, this exotwin speaks {VERSION}: update the firmware or exotwin")
+        raise ProtocolError(
+            f"protocol version {version}, this exotwin speaks {VERSION}: update the firmware or exotwin"
+        )
     if len(b) != HEADER.size + length + CRC.size:
         raise ProtocolError(f"frame is {len(b)} bytes but its header says {HEADER.size + length + CRC.size}")
     (crc,) = CRC.unpack_from(b, HEADER.size + length)
@@ -225,7 +235,7 @@ class FrameParser:
                 del buf[:start]
             if len(buf) < HEADER.size:
                 break
-            _, version, ftype, length, seq, _ = HEADER.unpack_from(buf)
+            _, version, _, length, _, _ = HEADER.unpack_from(buf)
             if version != VERSION or length > MAX_PAYLOAD:
                 errors.append(f"bad header (version {version}, length {length}); resynchronising")
                 del buf[: len(MAGIC)]

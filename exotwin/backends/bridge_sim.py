@@ -18,6 +18,7 @@ Fault injection for tests: `corrupt_next_crc`, `drop_client`, `estop`, `motor_er
 
 from __future__ import annotations
 
+import contextlib
 import math
 import socket
 import threading
@@ -115,10 +116,8 @@ class BridgeSim:
             with conn:
                 conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                 self.sessions += 1
-                try:
+                with contextlib.suppress(OSError):  # client went away: zero torque, next session fresh
                     self._serve(conn)
-                except OSError:
-                    pass  # client went away: zero torque (the next session starts fresh)
                 self.last_applied_nm = (0.0, 0.0)
 
     def _sensor(self, s: TwinSample, imu_age_us: int, status: int) -> SensorPayload:

@@ -251,7 +251,13 @@ class CanBackend(Backend):
                 t, r = latest[mid]
                 s = self.signs[k]
                 motors.append(
-                    MotorReading(s * r.angle_rad - s * self.offsets[k], s * r.velocity_rad_s, s * r.torque_nm, r.temperature_c, r.error_code)
+                    MotorReading(
+                        s * r.angle_rad - s * self.offsets[k],
+                        s * r.velocity_rad_s,
+                        s * r.torque_nm,
+                        r.temperature_c,
+                        r.error_code,
+                    )
                 )
                 stamps.append(t)
             else:
@@ -431,7 +437,11 @@ class VirtualAK80:
             m.last_t = now
             for _ in range(max(1, round(dt / 0.001))):
                 h = dt / max(1, round(dt / 0.001))
-                tau = cmd.kp * (cmd.position_rad - m.angle_rad) + cmd.kd * (cmd.velocity_rad_s - m.velocity_rad_s) + cmd.torque_nm
+                tau = (
+                    cmd.kp * (cmd.position_rad - m.angle_rad)
+                    + cmd.kd * (cmd.velocity_rad_s - m.velocity_rad_s)
+                    + cmd.torque_nm
+                )
                 tau = min(max(tau, -p.t_max_nm), p.t_max_nm)
                 m.velocity_rad_s += h * (tau - self.damping * m.velocity_rad_s) / self.inertia
                 m.angle_rad += h * m.velocity_rad_s
@@ -440,5 +450,7 @@ class VirtualAK80:
         if m.muted or now < m.silent_until:
             return None
         if p.firmware == "v3":
-            return pack_servo_reply_v3(mid, m.angle_rad, m.velocity_rad_s, m.torque_nm, m.temperature_c, m.error_code, p)
+            return pack_servo_reply_v3(
+                mid, m.angle_rad, m.velocity_rad_s, m.torque_nm, m.temperature_c, m.error_code, p
+            )
         return 0, pack_reply(mid, m.angle_rad, m.velocity_rad_s, m.torque_nm, m.temperature_c, m.error_code, p)

@@ -58,7 +58,10 @@ class ReplayBackend(Backend):
         assert r.features is not None and r.motor_velocity_rad_s is not None and r.motor_torque_nm is not None
         i = self._i
         return Observation.from_features(
-            float(r.time_s[i] - r.time_s[0]) + self._offset_s, r.features[i], r.motor_velocity_rad_s[i], r.motor_torque_nm[i]
+            float(r.time_s[i] - r.time_s[0]) + self._offset_s,
+            r.features[i],
+            r.motor_velocity_rad_s[i],
+            r.motor_torque_nm[i],
         )
 
     def _reset(self, seed: int | None) -> Observation:

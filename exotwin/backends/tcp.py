@@ -36,11 +36,16 @@ __all__ = ["TcpBackend", "TcpImuSource", "parse_address"]
 
 
 def parse_address(text: str) -> tuple[str, int]:
-    """"HOST:PORT" -> (host, port), with an error that shows the expected form."""
+    """ "HOST:PORT" -> (host, port), with an error that shows the expected form."""
     host, sep, port = text.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ConfigError(f"expected HOST:PORT (e.g. 127.0.0.1:5555), got {text!r}")
     return host, int(port)
+
+
+def _imu(p: SensorPayload, i: int) -> ImuReading:
+    a, g = p.accel_m_s2, p.gyro_rad_s
+    return ImuReading((a[3 * i], a[3 * i + 1], a[3 * i + 2]), (g[3 * i], g[3 * i + 1], g[3 * i + 2]))
 
 
 class _Link:
@@ -231,9 +236,15 @@ class TcpBackend(Backend):
             extra.append("bridge reports its emergency stop pressed")
         if p.status & STATUS_IMU_FAULT:
             extra.append("bridge reports an IMU fault")
-        imus = [ImuReading(p.accel_m_s2[3 * i : 3 * i + 3], p.gyro_rad_s[3 * i : 3 * i + 3]) for i in range(3)]
+        imus = [_imu(p, i) for i in range(3)]
         motors = [
-            MotorReading(p.motor_angle_rad[k], p.motor_velocity_rad_s[k], p.motor_torque_nm[k], p.motor_temperature_c[k], p.motor_error[k])
+            MotorReading(
+                p.motor_angle_rad[k],
+                p.motor_velocity_rad_s[k],
+                p.motor_torque_nm[k],
+                p.motor_temperature_c[k],
+                p.motor_error[k],
+            )
             for k in range(2)
         ]
         base = received - self._t0
@@ -283,8 +294,7 @@ class TcpImuSource:
         received, frame = newest
         p = frame.payload
         assert isinstance(p, SensorPayload)
-        imus = tuple(ImuReading(p.accel_m_s2[3 * i : 3 * i + 3], p.gyro_rad_s[3 * i : 3 * i + 3]) for i in range(3))
-        return (received - p.imu_age_us * 1e-6, imus)  # type: ignore[return-value]
+        return (received - p.imu_age_us * 1e-6, (_imu(p, 0), _imu(p, 1), _imu(p, 2)))
 
     def close(self) -> None:
         if self._own:

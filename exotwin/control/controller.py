@@ -60,7 +60,9 @@ class AssistController:
         ctl.reset_faults()        # explicit operator action
     """
 
-    def __init__(self, policy: Policy | None = None, safety: SafetyConfig | None = None, rate_hz: float = 100.0) -> None:
+    def __init__(
+        self, policy: Policy | None = None, safety: SafetyConfig | None = None, rate_hz: float = 100.0
+    ) -> None:
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
             raise ConfigError(f"rate_hz must be a positive number of ticks per second, got {rate_hz!r}")
         self.policy: Policy = policy if policy is not None else ZeroPolicy()

@@ -34,7 +34,7 @@ from exotwin.types import IMU_NAMES, Observation, TorqueCommand
 __all__ = ["LoopReport", "run_loop"]
 
 
-class _Terminated(Exception):
+class _TerminatedError(Exception):
     """SIGTERM arrived."""
 
 
@@ -94,7 +94,7 @@ def _sigterm_raises() -> Iterator[None]:
         return
 
     def handler(signum: int, frame: object) -> None:
-        raise _Terminated()
+        raise _TerminatedError()
 
     old = signal.signal(signal.SIGTERM, handler)
     try:
@@ -224,7 +224,7 @@ def run_loop(
                 report.stop_reason = "duration"
             except KeyboardInterrupt:
                 report.stop_reason = "interrupted"
-            except _Terminated:
+            except _TerminatedError:
                 report.stop_reason = "terminated"
             except BaseException as exc:
                 report.stop_reason = f"error: {type(exc).__name__}: {exc}"

@@ -27,7 +27,7 @@ import math
 import tomllib
 from collections import deque
 from dataclasses import dataclass, field, fields, replace
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +39,7 @@ __all__ = ["Fault", "FaultRecord", "SafetyConfig", "SafetyMonitor", "SafetyStatu
 AK80_9_PEAK_NM = 18.0
 
 
-class Fault(str, Enum):
+class Fault(StrEnum):
     """Why the safety layer latched zero torque."""
 
     NONFINITE_INPUT = "nonfinite_input"
@@ -109,14 +109,30 @@ class SafetyConfig:
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ConfigError(f"safety.{f.name} must be a finite number, got {v!r}")
-        need(0 < self.max_torque_nm <= AK80_9_PEAK_NM, "max_torque_nm", f"must be in (0, {AK80_9_PEAK_NM}] N·m (AK80-9 peak)")
+        need(
+            0 < self.max_torque_nm <= AK80_9_PEAK_NM,
+            "max_torque_nm",
+            f"must be in (0, {AK80_9_PEAK_NM}] N·m (AK80-9 peak)",
+        )
         need(self.fault_torque_nm >= self.max_torque_nm, "fault_torque_nm", "must be >= max_torque_nm")
         need(self.max_rate_nm_s > 0, "max_rate_nm_s", "must be > 0 N·m/s")
         need(self.fault_rate_nm_s >= self.max_rate_nm_s, "fault_rate_nm_s", "must be >= max_rate_nm_s")
-        need(self.angle_min_rad < self.angle_max_rad, "angle_min_rad", "must be below angle_max_rad (radians, not degrees)")
-        need(abs(self.angle_min_rad) < 2 * math.pi and abs(self.angle_max_rad) < 2 * math.pi, "angle_max_rad", "must be in radians (|value| < 2 pi)")
+        need(
+            self.angle_min_rad < self.angle_max_rad,
+            "angle_min_rad",
+            "must be below angle_max_rad (radians, not degrees)",
+        )
+        need(
+            abs(self.angle_min_rad) < 2 * math.pi and abs(self.angle_max_rad) < 2 * math.pi,
+            "angle_max_rad",
+            "must be in radians (|value| < 2 pi)",
+        )
         need(self.max_velocity_rad_s > 0, "max_velocity_rad_s", "must be > 0 rad/s")
-        need(self.derate_temperature_c < self.max_temperature_c, "derate_temperature_c", "must be below max_temperature_c")
+        need(
+            self.derate_temperature_c < self.max_temperature_c,
+            "derate_temperature_c",
+            "must be below max_temperature_c",
+        )
         for name in ("stale_imu_s", "stale_motor_s", "stop_window_s", "max_late_s"):
             need(getattr(self, name) > 0, name, "must be > 0 s")
         for name in ("soft_start_s", "stop_decay_s"):
@@ -210,9 +226,15 @@ class SafetyMonitor:
         if self._last_time_s is not None and obs.time_s < self._last_time_s:
             return Fault.TIME_BACKWARDS, f"time went from {self._last_time_s:.6f} s back to {obs.time_s:.6f} s"
         if obs.imu_age_s > c.stale_imu_s:
-            return Fault.STALE_IMU, f"newest IMU sample is {obs.imu_age_s * 1e3:.0f} ms old (limit {c.stale_imu_s * 1e3:.0f} ms)"
+            return (
+                Fault.STALE_IMU,
+                f"newest IMU sample is {obs.imu_age_s * 1e3:.0f} ms old (limit {c.stale_imu_s * 1e3:.0f} ms)",
+            )
         if obs.motor_age_s > c.stale_motor_s:
-            return Fault.STALE_MOTOR, f"motor reply is {obs.motor_age_s * 1e3:.0f} ms old (limit {c.stale_motor_s * 1e3:.0f} ms)"
+            return (
+                Fault.STALE_MOTOR,
+                f"motor reply is {obs.motor_age_s * 1e3:.0f} ms old (limit {c.stale_motor_s * 1e3:.0f} ms)",
+            )
         for name in MOTOR_NAMES:
             m = getattr(obs, name)
             if not (math.isfinite(m.angle_rad) and math.isfinite(m.velocity_rad_s) and math.isfinite(m.torque_nm)):
@@ -227,10 +249,15 @@ class SafetyMonitor:
                     f"[{math.degrees(c.angle_min_rad):.0f}, {math.degrees(c.angle_max_rad):.0f}] deg"
                 )
             if abs(m.velocity_rad_s) > c.max_velocity_rad_s:
-                return Fault.VELOCITY_ENVELOPE, f"{name} at {m.velocity_rad_s:.1f} rad/s (limit {c.max_velocity_rad_s:g} rad/s)"
+                return (
+                    Fault.VELOCITY_ENVELOPE,
+                    f"{name} at {m.velocity_rad_s:.1f} rad/s (limit {c.max_velocity_rad_s:g} rad/s)",
+                )
         return None
 
-    def check(self, obs: Observation, raw_nm: tuple[float, float], features_finite: bool, warmed_up: bool) -> TorqueCommand:
+    def check(
+        self, obs: Observation, raw_nm: tuple[float, float], features_finite: bool, warmed_up: bool
+    ) -> TorqueCommand:
         """One tick: the torque that may be sent, given the policy's raw output (left, right)."""
         c, st = self.config, self.status
         t = obs.time_s
@@ -242,11 +269,17 @@ class SafetyMonitor:
         if problem is None:
             worst = max(abs(raw_nm[0]), abs(raw_nm[1]))
             if worst > c.fault_torque_nm:
-                problem = (Fault.TORQUE_LIMIT, f"policy asked for {worst:.2f} N·m (fault limit {c.fault_torque_nm:g} N·m)")
+                problem = (
+                    Fault.TORQUE_LIMIT,
+                    f"policy asked for {worst:.2f} N·m (fault limit {c.fault_torque_nm:g} N·m)",
+                )
         if problem is None and st.fault is None and st.gain > 0:
             jump = max(abs(st.gain * raw_nm[i] - self._last_nm[i]) for i in range(2)) / self.period_s
             if jump > c.fault_rate_nm_s:
-                problem = (Fault.RATE_LIMIT, f"policy jumped at {jump:.0f} N·m/s (fault limit {c.fault_rate_nm_s:g} N·m/s)")
+                problem = (
+                    Fault.RATE_LIMIT,
+                    f"policy jumped at {jump:.0f} N·m/s (fault limit {c.fault_rate_nm_s:g} N·m/s)",
+                )
         self._last_time_s = t if self._last_time_s is None else max(t, self._last_time_s)
         if problem is not None:
             self.trip(problem[0], problem[1], t)
@@ -262,7 +295,9 @@ class SafetyMonitor:
         if target_up:
             st.gain = 1.0 if c.soft_start_s == 0 else min(1.0, st.gain + self.period_s / c.soft_start_s)
         else:
-            st.gain = 0.0 if c.stop_decay_s == 0 or not warmed_up else max(0.0, st.gain - self.period_s / c.stop_decay_s)
+            st.gain = (
+                0.0 if c.stop_decay_s == 0 or not warmed_up else max(0.0, st.gain - self.period_s / c.stop_decay_s)
+            )
         hottest = max(
             (m.temperature_c for m in (obs.hip_left, obs.hip_right) if m.temperature_c is not None), default=None
         )
