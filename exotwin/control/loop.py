@@ -3,7 +3,7 @@
 Per tick: read the newest observation, let the controller compute the command (policy and
 safety), send it, record the tick. Simulation and replay backends (`backend.realtime` False)
 advance time on each command and run as fast as the CPU allows; hardware backends are paced
-against `time.perf_counter` deadlines, and the loop measures how late each tick started
+against `time.perf_counter` deadlines with the garbage collector paused, and the loop measures how late each tick started
 (jitter) and how many overran their period. A tick that starts later than the safety layer's
 `max_late_s` latches an overrun fault.
 
@@ -16,6 +16,7 @@ any other exception is re-raised after the zero torque.
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 import signal
 import threading
@@ -181,6 +182,9 @@ def run_loop(
     n_faults_written = 0
     wall0 = time.perf_counter()
     t_first = t_last = 0.0
+    gc_was_enabled = gc.isenabled()
+    if paced:
+        gc.disable()  # no collector pauses inside ticks; re-enabled on exit
     try:
         with _sigterm_raises():
             try:
@@ -232,6 +236,8 @@ def run_loop(
             finally:
                 _zero_and_close(backend)
     finally:
+        if gc_was_enabled:
+            gc.enable()
         if recorder is not None:
             for f in controller.faults[n_faults_written:]:
                 recorder.write_fault(round(f.time_s * 1e9), f.to_dict())
