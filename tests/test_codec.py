@@ -196,6 +196,8 @@ def test_frame_layout_golden() -> None:
     assert f[:4] == b"EXOT" and f[4] == 1 and f[5] == 3 and f[6:8] == b"\x00\x00"
     assert struct.unpack("<I", f[8:12])[0] == 7 and struct.unpack("<Q", f[12:20])[0] == 123456
     assert struct.unpack("<I", f[20:24])[0] == zlib.crc32(f[:20]) and len(f) == 24
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "protocol.md").read_text()
+    assert f.hex(" ") in doc, "docs/protocol.md's example frame is out of date"
     assert len(encode_frame(FrameType.SENSOR, 1, 0, _sensor())) == 20 + 116 + 4
     assert len(encode_frame(FrameType.COMMAND, 1, 0, CommandPayload((1.0, 2.0)))) == 20 + 16 + 4
 

@@ -301,3 +301,18 @@ def test_speed_change_and_stop_in_the_twin_decays_assistance() -> None:
     assert np.mean(cmds_a[100:250]) > 0.9  # walking: assisted
     assert np.all(cmds_a[-100:] == 0.0)  # standing: nothing
     assert not ctl.status.faulted
+
+
+def test_the_controller_layer_imports_no_engine_and_no_io_library() -> None:
+    """Layering rule: exotwin.control never imports mujoco, can, socket (nor torch/onnxruntime
+    until a policy that needs them is loaded)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, exotwin.control\n"
+        "bad = [m for m in ('mujoco', 'dm_control', 'can', 'socket', 'torch', 'onnxruntime', 'casadi') if m in sys.modules]\n"
+        "print(','.join(bad))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "", f"exotwin.control pulled in {out}"

@@ -19,6 +19,7 @@ constant folding on. TensorRT on a Jetson, for example:
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -106,7 +107,15 @@ def export_onnx(model: TCN, norm: Normaliser, out: str | os.PathLike[str], strea
         outputs = ["torque_nm"] + [f"next_state_{i}" for i in range(len(shapes))]
         torch.onnx.export(step, args, str(path), input_names=inputs, output_names=outputs, opset_version=17,
                           do_constant_folding=True, dynamo=False)  # fmt: skip
-        return {"inputs": dict(zip(inputs, [(1, N_FEATURES), *shapes], strict=True)), "outputs": outputs}
+        info = {"inputs": dict(zip(inputs, [(1, N_FEATURES), *shapes], strict=True)), "outputs": outputs}
+        sidecar = {
+            "receptive_field": model.receptive_field,
+            "t_p": 1,
+            "feature_names": list(norm.feature_names),
+            **info,
+        }
+        path.with_suffix(".json").write_text(json.dumps(sidecar, indent=2))  # read by OnnxStreamingPolicy
+        return info
     wrapped = _Windowed(model, norm).eval()
     torch.onnx.export(wrapped, (torch.zeros(1, N_FEATURES, T_O),), str(path), input_names=["features"],
                       output_names=["torque_nm"], opset_version=17, do_constant_folding=True, dynamo=False)  # fmt: skip
