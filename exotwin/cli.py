@@ -242,6 +242,7 @@ def _sim_options(p: argparse.ArgumentParser, duration: float) -> None:
 def _safety_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-torque", type=float, default=None, help="torque limit, N·m (default 12)")
     p.add_argument("--safety", default=None, help="a TOML file with a [safety] table (see docs/safety.md)")
+    p.add_argument("--gain", type=float, default=1.0, help="assistance gain on the model's torque (default 1)")
 
 
 def _safety(args: argparse.Namespace) -> Any:
@@ -314,8 +315,14 @@ def _run_controller(args: argparse.Namespace, backend: Any, record: Path | None,
     policy = load_policy(args.model if hasattr(args, "model") else args.controller)
     safety = _safety(args)
     rate = 1.0 / backend.control_period_s if not backend.realtime else args.rate
-    controller = AssistController(policy, safety, rate_hz=rate)
-    meta = {**metadata, "controller": policy.name, "safety": dict(safety.__dict__), "backend": type(backend).__name__}
+    controller = AssistController(policy, safety, rate_hz=rate, gain=args.gain)
+    meta = {
+        **metadata,
+        "controller": policy.name,
+        "gain": args.gain,
+        "safety": dict(safety.__dict__),
+        "backend": type(backend).__name__,
+    }
     show = not getattr(args, "quiet", True) and sys.stderr.isatty()
     recorder = Recorder(record, meta) if record is not None else None
     try:

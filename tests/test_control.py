@@ -316,3 +316,12 @@ def test_the_controller_layer_imports_no_engine_and_no_io_library() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "", f"exotwin.control pulled in {out}"
+
+
+def test_gain_scales_the_policy_before_safety() -> None:
+    one = AssistController(constant(1.5), FAST)
+    two = AssistController(constant(1.5), FAST, gain=2.0)
+    a, b = run_ticks(one, 30)[-1], run_ticks(two, 30)[-1]
+    assert b.left_nm == pytest.approx(2 * a.left_nm) and two.last is not None and two.last.raw_nm == (1.5, 1.5)
+    with pytest.raises(ConfigError, match="gain"):
+        AssistController(gain=-1.0)

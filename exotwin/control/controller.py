@@ -27,7 +27,7 @@ class TickInfo:
 
     Attributes:
         time_s: observation time, s.
-        raw_nm: the policy's output (left, right), N·m, before safety.
+        raw_nm: the policy's output (left, right), N·m, before the gain and safety.
         command: what was sent.
         gain: assistance gain in [0, 1] after ramps, stop detector and derating.
         faulted: a fault is latched (command is zero).
@@ -51,6 +51,8 @@ class AssistController:
         policy: the torque predictor (default: `ZeroPolicy`).
         safety: the limits (default: `SafetyConfig()`).
         rate_hz: control rate, Hz (the policy was trained at the recording rate: 100 Hz).
+        gain: assistance gain (dimensionless) on the policy's output before the safety layer:
+            how a lab turns assistance up or down without retraining (1: the labels' scale).
 
     Usage::
 
@@ -61,10 +63,17 @@ class AssistController:
     """
 
     def __init__(
-        self, policy: Policy | None = None, safety: SafetyConfig | None = None, rate_hz: float = 100.0
+        self,
+        policy: Policy | None = None,
+        safety: SafetyConfig | None = None,
+        rate_hz: float = 100.0,
+        gain: float = 1.0,
     ) -> None:
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
             raise ConfigError(f"rate_hz must be a positive number of ticks per second, got {rate_hz!r}")
+        if not (isinstance(gain, (int, float)) and math.isfinite(gain) and 0 <= gain <= 20):
+            raise ConfigError(f"gain must be a number in [0, 20], got {gain!r}")
+        self.gain = float(gain)
         self.policy: Policy = policy if policy is not None else ZeroPolicy()
         self.safety_config = safety or SafetyConfig()
         self.rate_hz = float(rate_hz)
@@ -123,7 +132,8 @@ class AssistController:
             except (FloatingPointError, ValueError) as exc:
                 raw = (math.nan, math.nan)
                 self.monitor.trip(Fault.NONFINITE_OUTPUT, f"policy failed: {exc}", obs.time_s)
-        cmd = self.monitor.check(obs, raw, finite, self.policy.warmed_up)
+        scaled = (raw[0] * self.gain, raw[1] * self.gain)
+        cmd = self.monitor.check(obs, scaled, finite, self.policy.warmed_up)
         st = self.monitor.status
         self.last = TickInfo(obs.time_s, raw, cmd, st.gain, st.faulted, st.stopped, time.perf_counter() - t0)
         return cmd

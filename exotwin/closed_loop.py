@@ -1,0 +1,183 @@
+"""The paper's Q2 in the twin: Assist on / Zero torque / No exo, and online accuracy.
+
+Three conditions, as in the paper (Sec. V-C):
+
+* ``assist``: the exoskeleton worn, the controller (TCN by default) in the loop;
+* ``zero``: the exoskeleton worn, motors at zero torque (the data-collection condition);
+* ``noexo``: the person alone.
+
+The twin's human-effort measure is the torque its person model's hip servos produce to follow
+the planned gait (`TwinSample.human_torque_nm`, PD + inverse-dynamics feedforward). It is a
+joint-moment measure, not metabolic cost, heart rate or muscle activation: it sees the
+exoskeleton's mass, inertia, friction and assistance at the hip, and nothing of muscle
+co-contraction, tendon energy storage or the person adapting their gait (the planned kinematics
+are the same in every condition, so only the moments change). Its changes say in which
+direction, and roughly how much, the assistance offloads the hip; they do not predict
+metabolic percentages.
+
+Metrics per condition (both hips, strides after `skip_s`): RMS and peak human hip torque
+(N·m), positive human hip work per stride (J, summed over both hips), the exoskeleton's
+positive work on the person per stride (J), and the assistance torque RMS (N·m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from exotwin.analysis import heel_strikes
+from exotwin.errors import ConfigError
+
+__all__ = ["CONDITIONS", "ConditionRun", "effort_metrics", "online_accuracy", "relative_change", "run_condition"]
+
+CONDITIONS = ("assist", "zero", "noexo")
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass
+class ConditionRun:
+    """One condition's run: the twin's trace, the commands and the effort metrics."""
+
+    condition: str
+    trace: Any
+    command_nm: FloatArray
+    prediction_nm: FloatArray | None
+    metrics: dict[str, float] = field(default_factory=dict)
+    faults: list[dict[str, Any]] = field(default_factory=list)
+
+
+def effort_metrics(trace: Any, command_nm: FloatArray | None = None, skip_s: float = 4.0) -> dict[str, float]:
+    """Human hip effort per stride from a twin trace (see the module docstring).
+
+    Args:
+        trace: a `TwinTrace` (human_torque_nm (T, 4) with hips first, human_velocity_rad_s,
+            interaction_torque_nm (T, 2), phase (T, 2), time_s (T,)).
+        command_nm: (T, 2) commanded torque, for the assistance RMS.
+        skip_s: seconds ignored at the start (controller warm-up and soft start).
+
+    Returns:
+        dict with strides, hip_torque_rms_nm, hip_torque_peak_nm, hip_positive_work_j
+        (per stride, both hips), exo_positive_work_j (per stride, on the person), assist_rms_nm.
+    """
+    t = np.asarray(trace.time_s)
+    ok = t >= t[0] + skip_s
+    hs = heel_strikes(np.asarray(trace.phase)[:, 0])
+    hs = hs[ok[hs]]
+    if len(hs) < 2:
+        raise ConfigError(f"fewer than 2 strides after {skip_s:g} s: simulate longer (at least ~{skip_s + 4:g} s)")
+    a, b = hs[0], hs[-1]
+    n_strides = len(hs) - 1
+    dt = float(np.median(np.diff(t)))
+    tau = np.asarray(trace.human_torque_nm)[a:b, :2]
+    omega = np.asarray(trace.human_velocity_rad_s)[a:b, :2]
+    inter = np.asarray(trace.interaction_torque_nm)[a:b]
+    power = tau * omega
+    exo_power = inter * omega
+    out = {
+        "strides": float(n_strides),
+        "hip_torque_rms_nm": float(np.sqrt(np.mean(tau**2))),
+        "hip_torque_peak_nm": float(np.mean(np.max(np.abs(tau), axis=0))),
+        "hip_positive_work_j": float(np.sum(np.maximum(power, 0.0)) * dt / n_strides),
+        "exo_positive_work_j": float(np.sum(np.maximum(exo_power, 0.0)) * dt / n_strides),
+        "assist_rms_nm": 0.0,
+    }
+    if command_nm is not None:
+        out["assist_rms_nm"] = float(np.sqrt(np.mean(np.asarray(command_nm)[a:b] ** 2)))
+    return out
+
+
+def relative_change(value: float, baseline: float) -> float:
+    """(value - baseline) / |baseline| in percent (NaN for a zero baseline)."""
+    return float("nan") if baseline == 0 else 100.0 * (value - baseline) / abs(baseline)
+
+
+def run_condition(
+    config: Any,
+    condition: str,
+    policy: Any = None,
+    safety: Any = None,
+    skip_s: float = 4.0,
+    recorder: Any = None,
+    gain: float = 1.0,
+) -> ConditionRun:
+    """Run one condition in the twin and measure it.
+
+    Args:
+        config: the `TwinConfig` (person, task, terrain, speeds, duration).
+        condition: "assist", "zero" or "noexo".
+        policy: the assist policy (`exotwin.control` policy); required for "assist".
+        safety: `SafetyConfig` for "assist" (default limits).
+        skip_s: warm-up excluded from the metrics, s.
+        recorder: an optional `Recorder` for the assisted run.
+        gain: the controller's assistance gain.
+    """
+    from exotwin.sim.twin import Twin, TwinTrace
+
+    if condition not in CONDITIONS:
+        raise ConfigError(f"condition must be one of {CONDITIONS}, got {condition!r}")
+    ticks = round(config.duration_s * config.control_hz)
+    if condition == "noexo" or condition == "zero":
+        twin = Twin(replace(config, exo=condition == "zero"))
+        first = TwinTrace.from_samples([twin.reset()])
+        trace = TwinTrace.concatenate([first, twin.run_zero_torque(ticks)])
+        command = np.zeros((len(trace), 2))
+        run = ConditionRun(condition, trace, command, None)
+    else:
+        from exotwin.backends.sim import SimBackend
+        from exotwin.control import AssistController, run_loop
+
+        if policy is None:
+            raise ConfigError("the assist condition needs a policy (a trained model)")
+        backend = SimBackend(config)
+        controller = AssistController(policy, safety, rate_hz=config.control_hz, gain=gain)
+        samples = []
+        commands = []
+        preds = []
+
+        def on_tick(i: int, obs: Any, cmd: Any) -> None:
+            samples.append(backend.ground_truth)
+            commands.append((cmd.left_nm, cmd.right_nm))
+            info = controller.last
+            preds.append(info.raw_nm if info is not None else (math.nan, math.nan))
+
+        report = run_loop(backend, controller, duration_s=ticks / config.control_hz, recorder=recorder, on_tick=on_tick)
+        # on_tick sees the sample *before* the command acts; the command of tick k acts on k -> k+1
+        trace = TwinTrace.from_samples(samples)
+        run = ConditionRun(condition, trace, np.asarray(commands), np.asarray(preds), faults=report.faults)
+    run.metrics = effort_metrics(run.trace, run.command_nm, skip_s)
+    return run
+
+
+def online_accuracy(run: ConditionRun, estimator_config: Any = None, skip_s: float = 4.0) -> dict[str, float]:
+    """The paper's online protocol (Fig. 9): labels computed by Eq. 6 from the closed-loop
+    run's own motor angles and velocities, against what the TCN predicted during the run.
+
+    The policy's output at tick t predicts the label at t + 1 (T_p = 1).
+
+    Returns:
+        r2, rmse_nm, n (targets scored).
+    """
+    from exotwin.estimate import estimate_labels
+
+    if run.prediction_nm is None:
+        raise ConfigError("online accuracy needs an assisted run (predictions)")
+    tr = run.trace
+    res = estimate_labels(tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s, estimator_config, progress=False)
+    labels = np.full((len(tr), 2), np.nan)
+    idx = np.searchsorted(tr.time_s, res.time_s)
+    labels[idx] = res.torque_nm
+    target = labels[1:]
+    pred = run.prediction_nm[:-1]
+    ok = (
+        (tr.time_s[:-1] >= tr.time_s[0] + skip_s)
+        & np.all(np.isfinite(target), axis=1)
+        & np.all(np.isfinite(pred), axis=1)
+    )
+    y, p = target[ok], pred[ok]
+    ss_res = float(np.sum((y - p) ** 2))
+    ss_tot = float(np.sum((y - y.mean(axis=0)) ** 2))
+    return {"r2": 1.0 - ss_res / ss_tot, "rmse_nm": math.sqrt(ss_res / y.size), "n": int(ok.sum())}
