@@ -293,17 +293,23 @@ def _backend(args: argparse.Namespace) -> Any:
     raise ConfigError(f"--backend {args.backend!r}: expected sim, replay:FILE, tcp:HOST:PORT or can:CHANNEL")
 
 
-def _status_printer(every_s: float = 0.5) -> Any:
-    state = {"wall": time.perf_counter(), "ticks": 0, "t": 0.0}
+def _status_printer(controller: Any, period_s: float, every_s: float = 0.5) -> Any:
+    """A live status line on stderr: time, tick rate, slow ticks, torque, gain, fault."""
+    state: dict[str, Any] = {"wall": time.perf_counter(), "ticks": 0, "slow": 0}
 
     def on_tick(i: int, obs: Any, cmd: Any) -> None:
+        info = controller.last
+        if info is not None and info.compute_s > period_s:
+            state["slow"] += 1
         now = time.perf_counter()
         if now - state["wall"] < every_s:
             return
         rate = (i + 1 - state["ticks"]) / (now - state["wall"])
         state.update(wall=now, ticks=i + 1)
-        print(f"\r  t {obs.time_s:7.2f} s  {rate:7.0f} ticks/s  torque {cmd.left_nm:+6.2f} {cmd.right_nm:+6.2f} N·m   ",
-              end="", file=sys.stderr, flush=True)  # fmt: skip
+        fault = controller.status.fault
+        print(f"\r  t {obs.time_s:7.2f} s  {rate:6.0f} ticks/s  overruns {state['slow']}  torque {cmd.left_nm:+6.2f} "
+              f"{cmd.right_nm:+6.2f} N·m  gain {controller.status.gain:.2f}  "
+              f"{'FAULT ' + fault.code.value if fault else 'ok'}      ", end="", file=sys.stderr, flush=True)  # fmt: skip
 
     return on_tick
 
@@ -327,7 +333,7 @@ def _run_controller(args: argparse.Namespace, backend: Any, record: Path | None,
     recorder = Recorder(record, meta) if record is not None else None
     try:
         report = run_loop(backend, controller, rate, args.duration, recorder, seed=args.seed,
-                          on_tick=_status_printer() if show else None)  # fmt: skip
+                          on_tick=_status_printer(controller, 1.0 / rate) if show else None)  # fmt: skip
     finally:
         if recorder is not None:
             recorder.close()

@@ -141,3 +141,24 @@ def test_cli_run_bad_input(tmp_path, capsys, args, needle) -> None:
     code = main(["run", "--duration", "1", "--quiet", *args])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and needle in err, err
+
+
+def test_live_status_line_names_the_fault() -> None:
+    import io
+    import sys
+    from contextlib import redirect_stderr
+
+    from exotwin.cli import _status_printer
+    from exotwin.control import AssistController
+    from exotwin.types import TorqueCommand
+    from tests.test_control import walking
+
+    ctl = AssistController()
+    ctl.emergency_stop("test")
+    printer = _status_printer(ctl, 0.01, every_s=0.0)
+    buf = io.StringIO()
+    with redirect_stderr(buf):
+        ctl(walking(0.0))
+        printer(0, walking(0.0), TorqueCommand.zero())
+    assert "FAULT user_stop" in buf.getvalue() and "ticks/s" in buf.getvalue()
+    assert sys.stderr is not buf

@@ -1,0 +1,206 @@
+"""The paper's Q2 in the twin (Figs. 6-9, A2): Assist on / Zero torque / No exo, online
+accuracy, and a treadmill speed-change scenario.
+
+For level walking at 0.6 / 1.0 / 1.4 m/s, a 5-degree incline and stairs (up), a held-out
+subject walks 30 s in each condition; the TCN (trained with `exotwin dataset` + `exotwin train`
+on other subjects, offline, zero-torque data as in the paper) drives the motors in "assist".
+Reported from the twin: human hip torque RMS and peak, positive hip work per stride, their
+changes against Zero torque and No exo, and the TCN's online R² against labels computed (Eq. 6)
+from the closed-loop recording itself. Assistance gain 1 is the labels' own scale; gain 4 is
+run as well to show the twin's dose-response (see docs/results/conditions.md for what the
+effort measure can and cannot stand for).
+
+    .venv/bin/python experiments/conditions.py --model MODEL_DIR [--subject 9] [--duration 30]
+
+Writes docs/results/conditions.{json,md} and docs/figures/conditions_*.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from exotwin.analysis import cadence_from_phase, phase_binned
+from exotwin.closed_loop import online_accuracy, relative_change, run_condition
+from exotwin.control import SafetyConfig, load_policy
+from exotwin.gait import SpeedSchedule, Terrain, sample_subject
+from exotwin.sim import TwinConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+TERRAINS = {
+    "level 0.6 m/s": ("level", 0.6),
+    "level 1.0 m/s": ("level", 1.0),
+    "level 1.4 m/s": ("level", 1.4),
+    "incline 5 deg": ("incline:5", 1.0),
+    "stairs up": ("stairs-up", 0.8),
+}
+METRICS = ("hip_torque_rms_nm", "hip_torque_peak_nm", "hip_positive_work_j")
+
+
+def config(terrain: str, speed: float, subject: int, duration: float, seed: int) -> TwinConfig:
+    return TwinConfig(subject=sample_subject(subject, seed), terrain=Terrain.parse(terrain),
+                      schedule=SpeedSchedule.constant(speed), duration_s=duration, seed=seed)  # fmt: skip
+
+
+def conditions(model: Path, subject: int, duration: float, seed: int) -> dict:
+    out: dict = {"model": str(model), "subject": subject, "duration_s": duration, "rows": {}}
+    fig, axes = plt.subplots(1, len(TERRAINS), figsize=(4 * len(TERRAINS), 3.2), sharey=False)
+    for ax, (name, (terrain, speed)) in zip(axes, TERRAINS.items(), strict=True):
+        t0 = time.perf_counter()
+        cfg = config(terrain, speed, subject, duration, seed)
+        row: dict = {}
+        runs = {c: run_condition(cfg, c) for c in ("zero", "noexo")}
+        for gain in (1.0, 4.0):
+            key = "assist" if gain == 1.0 else f"assist x{gain:g}"
+            runs[key] = run_condition(cfg, "assist", load_policy(model), SafetyConfig(), gain=gain)
+        for key, run in runs.items():
+            m = dict(run.metrics)
+            if key.startswith("assist"):
+                m["vs_zero_pct"] = {k: relative_change(m[k], runs["zero"].metrics[k]) for k in METRICS}
+                m["vs_noexo_pct"] = {k: relative_change(m[k], runs["noexo"].metrics[k]) for k in METRICS}
+                m["faults"] = len(run.faults)
+            row[key] = m
+        row["zero"]["vs_noexo_pct"] = {k: relative_change(row["zero"][k], row["noexo"][k]) for k in METRICS}
+        row["online"] = online_accuracy(runs["assist"])
+        row["cadence_spm"] = cadence_from_phase(runs["zero"].trace.time_s, runs["zero"].trace.phase[:, 0])
+        out["rows"][name] = row
+        tr = runs["assist"].trace
+        ok = tr.time_s > 4.0
+        c, mean, std = phase_binned(tr.phase[ok, 1], runs["assist"].command_nm[ok, 1])
+        ax.plot(c * 100, mean, label="command (TCN), N·m")
+        ax.fill_between(c * 100, mean - std, mean + std, alpha=0.3)
+        ax2 = ax.twinx()
+        _, hz, _ = phase_binned(runs["zero"].trace.phase[ok, 1], runs["zero"].trace.human_torque_nm[ok, 1])
+        _, ha, _ = phase_binned(tr.phase[ok, 1], tr.human_torque_nm[ok, 1])
+        ax2.plot(c * 100, hz, "k--", lw=1, label="human hip, zero torque")
+        ax2.plot(c * 100, ha, "r:", lw=1, label="human hip, assist")
+        ax.set_title(name)
+        ax.set_xlabel("gait phase, % (right)")
+        if ax is axes[0]:
+            ax.set_ylabel("assistance, N·m")
+            ax.legend(loc="upper left", fontsize=7)
+            ax2.legend(loc="lower right", fontsize=7)
+        print(f"{name}: {time.perf_counter() - t0:.0f} s; online R² {row['online']['r2']:.3f}; "
+              f"positive hip work vs zero {row['assist']['vs_zero_pct']['hip_positive_work_j']:+.2f} % (gain 1), "
+              f"{row['assist x4']['vs_zero_pct']['hip_positive_work_j']:+.2f} % (gain 4)", flush=True)  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs/figures/conditions_torque_vs_phase.png", dpi=110)
+    plt.close(fig)
+    return out
+
+
+def speed_changes(model: Path, subject: int, seed: int) -> dict:
+    """Fig. A2: the treadmill speeds up, slows and stops; torque follows cadence, decays at the stop."""
+    schedule = "0:0.6,15:1.0,30:1.4,45:0.8,55:0"
+    cfg = TwinConfig(
+        subject=sample_subject(subject, seed), schedule=SpeedSchedule.parse(schedule), duration_s=62.0, seed=seed
+    )
+    run = run_condition(cfg, "assist", load_policy(model), SafetyConfig())
+    tr = run.trace
+    speed = SpeedSchedule.parse(schedule).speed(tr.time_s)
+    segments = {}
+    for lo, hi, v in ((5, 15, 0.6), (20, 30, 1.0), (35, 45, 1.4)):
+        sel = (tr.time_s >= lo) & (tr.time_s < hi)
+        segments[f"{v:g} m/s"] = {
+            "peak_command_nm": float(np.percentile(np.abs(run.command_nm[sel]), 99)),
+            "cadence_spm": cadence_from_phase(tr.time_s[sel], tr.phase[sel, 0]),
+        }
+    moving = np.abs(tr.human_velocity_rad_s[:, :2]).max(axis=1) > 0.3
+    still_from = float(tr.time_s[np.flatnonzero(moving)[-1] + 1]) if moving.any() else float("nan")
+    zero_from = float(tr.time_s[np.flatnonzero(np.abs(run.command_nm).max(axis=1) > 1e-9)[-1] + 1])
+    fig, ax = plt.subplots(figsize=(10, 3.2))
+    ax.plot(tr.time_s, run.command_nm[:, 1], lw=0.7, label="command right, N·m")
+    ax2 = ax.twinx()
+    ax2.plot(tr.time_s, speed, "k", lw=1, label="treadmill, m/s")
+    ax.axvline(still_from, color="r", ls=":", lw=1)
+    ax.set_xlabel("time, s")
+    ax.set_ylabel("assistance, N·m")
+    ax2.set_ylabel("speed, m/s")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs/figures/speed_changes.png", dpi=110)
+    plt.close(fig)
+    return {"schedule": schedule, "segments": segments, "legs_still_at_s": still_from, "torque_zero_at_s": zero_from,
+            "decay_s": zero_from - still_from, "faults": run.faults}  # fmt: skip
+
+
+def page(res: dict) -> str:
+    lines = [
+        "# Assist on / Zero torque / No exo in the twin (paper Figs. 6-9, A2)",
+        "",
+        f"Subject {res['conditions']['subject']} (held out of training), {res['conditions']['duration_s']:g} s per run, "
+        f"model `{Path(res['conditions']['model']).name}`; metrics over the strides after 4 s (warm-up, soft start). "
+        "Generated by `experiments/conditions.py`.",
+        "",
+        "| terrain | cadence | condition | hip torque RMS, N·m | peak, N·m | positive hip work, J/stride | vs Zero torque (work) | vs No exo (work) | assist RMS, N·m |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, row in res["conditions"]["rows"].items():
+        for key in ("noexo", "zero", "assist", "assist x4"):
+            m = row[key]
+            vz = m.get("vs_zero_pct", {}).get("hip_positive_work_j")
+            vn = m.get("vs_noexo_pct", {}).get("hip_positive_work_j")
+            lines.append(
+                f"| {name} | {row['cadence_spm']:.0f} spm | {key} | {m['hip_torque_rms_nm']:.2f} | {m['hip_torque_peak_nm']:.1f} | "
+                f"{m['hip_positive_work_j']:.2f} | {'' if vz is None else f'{vz:+.2f} %'} | {'' if vn is None else f'{vn:+.2f} %'} | "
+                f"{m['assist_rms_nm']:.2f} |"
+            )
+    lines += ["", "Online accuracy (the paper's Fig. 9 protocol: labels by Eq. 6 from the closed-loop run itself):", "",
+              "| terrain | online R² | RMSE, N·m |", "|---|---|---|"]  # fmt: skip
+    for name, row in res["conditions"]["rows"].items():
+        lines.append(f"| {name} | {row['online']['r2']:.3f} | {row['online']['rmse_nm']:.3f} |")
+    sc = res["speed_changes"]
+    lines += [
+        "",
+        "![torque vs phase](../figures/conditions_torque_vs_phase.png)",
+        "",
+        "## Speed changes and a stop (Fig. A2)",
+        "",
+        f"Schedule `{sc['schedule']}` (s:m/s). Peak (99th percentile) command and cadence per speed:",
+        "",
+        "| speed | peak command, N·m | cadence, steps/min |",
+        "|---|---|---|",
+        *[f"| {k} | {v['peak_command_nm']:.2f} | {v['cadence_spm']:.0f} |" for k, v in sc["segments"].items()],
+        "",
+        f"The legs are still (hip speed < 0.3 rad/s) from {sc['legs_still_at_s']:.2f} s; the command is exactly zero from "
+        f"{sc['torque_zero_at_s']:.2f} s: {sc['decay_s']:.2f} s after the stop.",
+        "",
+        "![speed changes](../figures/speed_changes.png)",
+        "",
+        "## What the twin's effort measure can and cannot stand for",
+        "",
+        "The person in the twin follows a planned gait with joint servos (PD + inverse-dynamics feedforward); the "
+        "human hip torque is what those servos produce. It responds to the exoskeleton's mass, inertia, friction and "
+        "assistance at the hip, so its change says in which direction and roughly how much the assistance offloads "
+        "the hip. It is not metabolic rate, heart rate or muscle activation (the paper's measures): there is no muscle "
+        "model, no co-contraction, no tendon elasticity, and the person does not adapt their gait to the device (the "
+        "kinematics are identical in every condition by construction). Percent changes here are therefore not "
+        "comparable with the paper's 11.8-17.7 % metabolic reductions.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", required=True, type=Path)
+    ap.add_argument("--subject", type=int, default=9)
+    ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    res = {"conditions": conditions(args.model, args.subject, args.duration, args.seed),
+           "speed_changes": speed_changes(args.model, args.subject, args.seed)}  # fmt: skip
+    (ROOT / "docs/results/conditions.json").write_text(json.dumps(res, indent=2, default=float))
+    (ROOT / "docs/results/conditions.md").write_text(page(res))
+    print("wrote docs/results/conditions.{json,md} and docs/figures/conditions_torque_vs_phase.png, speed_changes.png")
+
+
+if __name__ == "__main__":
+    main()

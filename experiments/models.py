@@ -1,0 +1,154 @@
+"""The paper's Fig. 9 in the twin: accuracy and latency of tcn / lstm / transformer, offline
+and online.
+
+* offline: R² and RMSE on the held-out subjects of the dataset (`exotwin evaluate`);
+* online: each model drives the twin (held-out subject, level walking 1.0 m/s and 5-degree
+  incline, 30 s); R² of what it predicted against labels computed by Eq. 6 from that
+  closed-loop run (the paper's protocol);
+* latency: the controller's full tick (features, policy, safety) on one thread, median and
+  p99, as deployed: TCN streaming (numpy and ONNX Runtime), LSTM stepped with its state,
+  Transformer on its 250-sample window.
+
+    .venv/bin/python experiments/models.py --data DATA_DIR --tcn DIR --lstm DIR --transformer DIR
+
+Writes docs/results/models.{json,md} and docs/figures/models.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from exotwin.closed_loop import online_accuracy, run_condition  # noqa: E402
+from exotwin.control import AssistController, SafetyConfig, load_policy  # noqa: E402
+from exotwin.gait import SpeedSchedule, Terrain, sample_subject  # noqa: E402
+from exotwin.learn.train import evaluate, load_model  # noqa: E402
+from exotwin.sim import TwinConfig  # noqa: E402
+from exotwin.simulate import simulate  # noqa: E402
+from exotwin.types import Observation  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def latency(policy_path: str, ticks: int = 600) -> dict[str, float]:
+    trace = simulate(TwinConfig(duration_s=ticks / 100 + 1), progress=False)
+    a, g = trace.accel_imu_m_s2, trace.gyro_imu_rad_s
+    obs = [
+        Observation.from_features(
+            float(trace.time_s[i]),
+            np.concatenate([np.concatenate([a[i, k], g[i, k]]) for k in range(3)] + [trace.motor_angle_rad[i]]),
+            trace.motor_velocity_rad_s[i],
+            trace.motor_torque_nm[i],
+        )
+        for i in range(ticks)
+    ]
+    ctl = AssistController(load_policy(policy_path), SafetyConfig())
+    gc.disable()
+    times = []
+    for o in obs:
+        t0 = time.perf_counter()
+        ctl.step(o)
+        times.append(time.perf_counter() - t0)
+    gc.enable()
+    ms = np.array(times[260:]) * 1e3
+    return {"median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99))}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", required=True, type=Path)
+    for arch in ("tcn", "lstm", "transformer"):
+        ap.add_argument(f"--{arch}", required=True, type=Path)
+    ap.add_argument("--subject", type=int, default=9)
+    ap.add_argument("--duration", type=float, default=30.0)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    result: dict = {"subject": args.subject, "models": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        from exotwin.learn.export import export_onnx
+
+        model, norm, _ = load_model(args.tcn)
+        onnx_path = Path(tmp) / "tcn_step.onnx"
+        export_onnx(model, norm, onnx_path, streaming=True)
+        paths = {
+            "tcn": str(args.tcn),
+            "tcn (onnx)": str(onnx_path),
+            "lstm": str(args.lstm),
+            "transformer": str(args.transformer),
+        }
+        for name, path in paths.items():
+            t0 = time.perf_counter()
+            arch_dir = {"tcn (onnx)": args.tcn}.get(name, Path(path))
+            off = evaluate(arch_dir, args.data)
+            row = {"parameters": off["parameters"], "offline": off["overall"], "latency": latency(path), "online": {}}
+            for terrain, speed in (("level", 1.0), ("incline:5", 1.0)):
+                cfg = TwinConfig(subject=sample_subject(args.subject, 0), terrain=Terrain.parse(terrain),
+                                 schedule=SpeedSchedule.constant(speed), duration_s=args.duration)  # fmt: skip
+                run = run_condition(cfg, "assist", load_policy(path), SafetyConfig())
+                row["online"][terrain] = online_accuracy(run)
+            result["models"][name] = row
+            print(f"{name}: offline R² {row['offline']['r2']:.3f}, online R² "
+                  f"{np.mean([v['r2'] for v in row['online'].values()]):.3f}, tick {row['latency']['median_ms']:.2f} / "
+                  f"{row['latency']['p99_ms']:.2f} ms ({time.perf_counter() - t0:.0f} s)", flush=True)  # fmt: skip
+    (ROOT / "docs/results/models.json").write_text(json.dumps(result, indent=2, default=float))
+    names = list(result["models"])
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.5))
+    x = np.arange(len(names))
+    off = [result["models"][n]["offline"]["r2"] for n in names]
+    on = [np.mean([v["r2"] for v in result["models"][n]["online"].values()]) for n in names]
+    a1.bar(x - 0.2, off, 0.4, label="offline (held-out subjects)")
+    a1.bar(x + 0.2, on, 0.4, label="online (closed loop)")
+    a1.set_xticks(x, names)
+    a1.set_ylabel("R²")
+    a1.set_ylim(min(0.0, *off, *on), 1.0)
+    a1.legend(fontsize=8)
+    med = [result["models"][n]["latency"]["median_ms"] for n in names]
+    p99 = [result["models"][n]["latency"]["p99_ms"] for n in names]
+    a2.bar(x - 0.2, med, 0.4, label="median")
+    a2.bar(x + 0.2, p99, 0.4, label="p99")
+    a2.axhline(5.0, color="r", ls="--", lw=1, label="paper's 5 ms budget")
+    a2.set_xticks(x, names)
+    a2.set_ylabel("controller tick, ms (1 thread)")
+    a2.set_yscale("log")
+    a2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs/figures/models.png", dpi=110)
+    lines = [
+        "# tcn / lstm / transformer: accuracy and latency (paper Fig. 9, in the twin)",
+        "",
+        f"Offline: held-out subjects of the dataset. Online: subject {args.subject} in the twin's closed loop, "
+        "labels computed by Eq. 6 from the run itself. Latency: the controller's whole tick on one thread of this "
+        "2-core machine. Generated by `experiments/models.py`.",
+        "",
+        "| model | parameters | offline R² | offline RMSE, N·m | online R² level | online R² incline | tick median, ms | tick p99, ms |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for n in names:
+        r = result["models"][n]
+        lines.append(
+            f"| {n} | {r['parameters']:,} | {r['offline']['r2']:.3f} | {r['offline']['rmse_nm']:.3f} | "
+            f"{r['online']['level']['r2']:.3f} | {r['online']['incline:5']['r2']:.3f} | "
+            f"{r['latency']['median_ms']:.2f} | {r['latency']['p99_ms']:.2f} |"
+        )
+    lines += ["", "![models](../figures/models.png)", ""]
+    (ROOT / "docs/results/models.md").write_text("\n".join(lines))
+    print("wrote docs/results/models.{json,md}, docs/figures/models.png")
+
+
+if __name__ == "__main__":
+    main()
