@@ -170,7 +170,18 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
 
     tasks = tuple(args.tasks.split(",")) if args.tasks else DEFAULT_TASKS
     t0 = time.perf_counter()
-    index = build_dataset(args.out, args.subjects, args.minutes, tasks, args.seed, args.jobs, progress=None)
+    ids = None
+    if args.subject_ids:
+        try:
+            ids = tuple(int(i) for i in args.subject_ids.split(","))
+        except ValueError as exc:
+            raise ConfigError(f"--subject-ids must be comma-separated integers, got {args.subject_ids!r}") from exc
+    try:
+        lo, hi = (float(v) for v in args.gain_range.split(","))
+    except ValueError as exc:
+        raise ConfigError(f"--gain-range must be LOW,HIGH, got {args.gain_range!r}") from exc
+    index = build_dataset(args.out, args.subjects, args.minutes, tasks, args.seed, args.jobs, progress=None,
+                          controller=args.controller, gain_range=(lo, hi), subject_ids=ids)  # fmt: skip
     n = len(index["recordings"])
     hours = sum(e["duration_s"] for e in index["recordings"]) / 3600
     print(f"dataset {args.out}: {n} labelled recordings, {hours:.2f} h, {time.perf_counter() - t0:.1f} s")
@@ -182,7 +193,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     holdout = tuple(int(s) for s in args.holdout_subjects.split(",")) if args.holdout_subjects else None
     cfg = TrainConfig(arch=args.arch, epochs=args.epochs, max_minutes=args.max_minutes, lr=args.lr, seed=args.seed,
-                      holdout_subjects=holdout)  # fmt: skip
+                      holdout_subjects=holdout, init_from=args.init)  # fmt: skip
     summary = train(args.data, args.out, cfg, progress=None)
     print(f"trained {args.arch} ({summary['parameters']:,} parameters) for {summary['epochs']} epochs in "
           f"{summary['seconds']:.0f} s; best validation MSE {summary['best_val_mse']:.4g} N·m²; model in {args.out}")  # fmt: skip
@@ -455,6 +466,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     ds.add_argument("--seed", type=int, default=0)
     ds.add_argument("--jobs", type=int, default=1, help="worker processes")
+    ds.add_argument("--controller", default=None, help="collect with this model in the loop (default: zero torque)")
+    ds.add_argument("--gain-range", default="0,4", help="with --controller: assistance gain drawn per recording")
+    ds.add_argument("--subject-ids", default=None, help="comma-separated subjects instead of 1..N")
     ds.set_defaults(func=_cmd_dataset)
 
     tr = sub.add_parser("train", help="train a torque predictor on a labelled dataset")
@@ -468,6 +482,7 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument("--max-minutes", type=float, default=None)
     tr.add_argument("--lr", type=float, default=1e-4, help="Adam learning rate (paper: 1e-4)")
     tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--init", default=None, help="fine-tune this model folder (keeps its architecture and normaliser)")
     tr.set_defaults(func=_cmd_train)
 
     ev = sub.add_parser("evaluate", help="R², RMSE on the model's hold-out subjects")

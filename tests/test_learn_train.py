@@ -109,3 +109,24 @@ def test_time_budget_is_checked_every_step(dataset, tmp_path):
     cfg = TrainConfig(epochs=1000, max_minutes=0.05, threads=1, model_kwargs={"channels": 16})
     s = train(dataset, tmp_path / "budget", cfg, progress=False)
     assert s["epochs"] < 1000 and s["seconds"] < 3.0 + 5.0
+
+
+def test_assisted_collection_and_fine_tuning(dataset, tmp_path):
+    """Collecting with a model in the loop records its commands and gains, and fine-tuning from a
+    model keeps its architecture and normaliser."""
+    from exotwin.io import read_recording
+
+    base = tmp_path / "base"
+    train(dataset, base, TrainConfig(epochs=1, threads=1, model_kwargs={"channels": 16}), progress=False)
+    assisted = tmp_path / "assisted"
+    index = build_dataset(assisted, subjects=1, minutes=0.1, tasks=("walk-1.0",), seed=0, progress=False,
+                          controller=str(base), gain_range=(2.0, 2.0), subject_ids=(2,))  # fmt: skip
+    entry = index["recordings"][0]
+    assert entry["subject"] == 2 and entry["gain"] == 2.0 and entry["controller"] == str(base)
+    rec = read_recording(assisted / "recordings" / entry["file"])
+    assert rec.label_nm is not None and rec.command_nm is not None
+    assert rec.metadata["gain"] == 2.0
+    tuned = tmp_path / "tuned"
+    train(dataset, tuned, TrainConfig(epochs=1, threads=1, init_from=str(base)), progress=False)
+    a, b = json.loads((base / "normaliser.json").read_text()), json.loads((tuned / "normaliser.json").read_text())
+    assert a == b and json.loads((tuned / "config.json").read_text())["model_kwargs"] == {"channels": 16}

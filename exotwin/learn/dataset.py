@@ -66,6 +66,8 @@ class _Job:
     task: str
     duration_s: float
     seed: int
+    controller: str | None = None
+    gain: float = 0.0
 
 
 def _run_job(job: _Job) -> dict[str, Any]:
@@ -85,13 +87,21 @@ def _run_job(job: _Job) -> dict[str, Any]:
         duration_s=job.duration_s,
         seed=job.seed * 1000 + job.subject,
     )
-    trace = simulate(cfg, None, progress=False)
+    if job.controller is None:
+        trace = simulate(cfg, None, progress=False)
+        command = np.zeros((len(trace), 2))
+    else:  # assisted collection: the controller in the loop (the distribution it will meet online)
+        from exotwin.closed_loop import run_condition
+        from exotwin.control import load_policy
+
+        run = run_condition(cfg, "assist", load_policy(job.controller), gain=job.gain, skip_s=0.0)
+        trace, command = run.trace, run.command_nm
     labels = estimate_labels(trace.time_s, trace.motor_angle_rad, trace.motor_velocity_rad_s)
     path = Path(job.out)
     tmp = path.with_suffix(".tmp.mcap")
-    meta = {**cfg.to_dict(), "dataset_task": job.task, "labelled": True}
+    meta = {**cfg.to_dict(), "dataset_task": job.task, "labelled": True, "controller": job.controller, "gain": job.gain}
     with Recorder(tmp, meta, topics=tuple(TOPICS)) as rec:
-        rec.write_twin(trace, np.zeros((len(trace), 2)))
+        rec.write_twin(trace, command)
         for stamp, lab in zip(np.round(labels.time_s * 1e9).astype(np.int64).tolist(), labels.torque_nm, strict=True):
             rec.write_joints("/exo/torque_label", stamp, effort=lab)
     os.replace(tmp, path)
@@ -104,6 +114,8 @@ def _run_job(job: _Job) -> dict[str, Any]:
         "samples": len(trace),
         "body_mass_kg": cfg.subject.body_mass_kg,
         "height_m": cfg.subject.height_m,
+        "controller": job.controller,
+        "gain": job.gain,
     }
 
 
@@ -115,6 +127,9 @@ def build_dataset(
     seed: int = 0,
     jobs: int = 1,
     progress: bool | None = None,
+    controller: str | None = None,
+    gain_range: tuple[float, float] = (0.0, 4.0),
+    subject_ids: tuple[int, ...] | None = None,
 ) -> dict[str, Any]:
     """Simulate, label and write a population; returns the index (also `out/index.json`).
 
@@ -126,6 +141,11 @@ def build_dataset(
         seed: population and noise seed.
         jobs: worker processes.
         progress: progress bar (None: only on a terminal).
+        controller: None (motors at zero torque, the paper's collection condition) or a model
+            folder / streaming .onnx to run in the loop while collecting, with a gain drawn
+            uniformly from `gain_range` per recording: data from the distribution the model
+            meets online (the mitigation of the paper's distribution shift, docs/learn.md).
+        subject_ids: which subjects (default 1 .. subjects); e.g. only the training subjects.
     """
     unknown = [t for t in tasks if t not in TASKS]
     if unknown:
@@ -134,7 +154,12 @@ def build_dataset(
         raise ConfigError("need subjects >= 1, minutes > 0 and jobs >= 1")
     root = Path(out)
     (root / "recordings").mkdir(parents=True, exist_ok=True)
-    spec = {"subjects": subjects, "minutes": minutes, "tasks": list(tasks), "seed": seed}
+    ids = tuple(range(1, subjects + 1)) if subject_ids is None else tuple(int(i) for i in subject_ids)
+    if controller is not None and not gain_range[0] <= gain_range[1]:
+        raise ConfigError(f"gain_range must be (low, high) with low <= high, got {gain_range}")
+    spec: dict[str, Any] = {"subjects": subjects, "minutes": minutes, "tasks": list(tasks), "seed": seed}
+    if controller is not None or subject_ids is not None:
+        spec.update(controller=controller, gain_range=list(gain_range), subject_ids=list(ids))
     digest = hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:12]
     index_path = root / "index.json"
     done: dict[str, dict[str, Any]] = {}
@@ -142,10 +167,19 @@ def build_dataset(
         old = json.loads(index_path.read_text())
         if old.get("spec_digest") == digest:
             done = {e["file"]: e for e in old["recordings"] if (root / "recordings" / e["file"]).exists()}
+    gains = np.random.default_rng([seed, 7]).uniform(gain_range[0], gain_range[1], size=(max(ids) + 1, len(tasks)))
     work = [
-        _Job(str(root / "recordings" / f"s{s:03d}_{t}.mcap"), s, t, 60.0 * minutes, seed)
-        for s in range(1, subjects + 1)
-        for t in tasks
+        _Job(
+            str(root / "recordings" / f"s{s:03d}_{t}.mcap"),
+            s,
+            t,
+            60.0 * minutes,
+            seed,
+            controller,
+            float(gains[s, k]) if controller is not None else 0.0,
+        )
+        for s in ids
+        for k, t in enumerate(tasks)
     ]
     todo = [j for j in work if Path(j.out).name not in done]
     entries = dict(done)

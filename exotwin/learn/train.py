@@ -19,7 +19,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,7 @@ class TrainConfig:
     holdout_subjects: tuple[int, ...] | None = None
     threads: int = 2
     model_kwargs: dict[str, Any] = field(default_factory=dict)
+    init_from: str | None = None  # a model folder to fine-tune (its architecture and normaliser)
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_targets < 1 or self.segment_targets < 1 or not self.lr > 0:
@@ -96,8 +97,12 @@ def train(
     rng = np.random.default_rng(cfg.seed)
     seqs = load_sequences(data_dir)
     train_seqs, val_seqs = split_by_subject(seqs, cfg.holdout_subjects)
-    norm = Normaliser.fit(train_seqs)
-    model = build_model(cfg.arch, **cfg.model_kwargs)
+    if cfg.init_from is not None:  # fine-tune: same architecture, weights and normalisation
+        model, norm, init_config = load_model(cfg.init_from)
+        cfg = replace(cfg, arch=init_config["arch"], model_kwargs=init_config.get("model_kwargs", {}))
+    else:
+        norm = Normaliser.fit(train_seqs)
+        model = build_model(cfg.arch, **cfg.model_kwargs)
     warm = _warmup(model, cfg.arch)
     n_scored = 128 if cfg.arch == "transformer" else cfg.segment_targets
     length = T_O if cfg.arch == "transformer" else warm + n_scored
