@@ -231,6 +231,24 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from exotwin.viz.rerun_view import build_view
+
+    for f in args.files:
+        if Path(f).suffix != ".mcap":
+            raise ConfigError(f"{f}: exotwin view reads .mcap recordings")
+    if args.save is None and not args.serve and not args.spawn:
+        args.save = str(Path(args.files[0]).with_suffix(".rrd"))
+    build_view(args.files, save=args.save, spawn=args.spawn, serve=args.serve)
+    if args.save:
+        print(f"wrote {args.save}: open it with `rerun {args.save}`")
+    if args.serve:
+        print("serving; Ctrl-C to stop")
+        while True:
+            time.sleep(1.0)
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from exotwin.demo import run_demo
 
@@ -496,6 +514,13 @@ def _parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", required=True, help="FILE.onnx")
     ex.add_argument("--streaming", action="store_true", help="export the one-sample step with explicit state tensors")
     ex.set_defaults(func=_cmd_export)
+
+    view = sub.add_parser("view", help="Rerun view of recordings: torque vs gait phase, signals, IMUs")
+    view.add_argument("files", nargs="+", help="one or more .mcap recordings (one series each)")
+    view.add_argument("--save", default=None, help="write OUT.rrd (default: next to the first file)")
+    view.add_argument("--serve", action="store_true", help="serve Rerun's web viewer on loopback")
+    view.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
+    view.set_defaults(func=_cmd_view)
 
     demo = sub.add_parser("demo", help="the end-to-end demo on built-in defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")

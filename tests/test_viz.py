@@ -1,0 +1,76 @@
+"""Rerun views: the saved .rrd holds the expected entities, and the phase chart is right."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exotwin.cli import main
+from exotwin.simulate import simulate
+from tests.conftest import walk_config
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory) -> list[Path]:
+    d = tmp_path_factory.mktemp("view")
+    out = []
+    for v in (0.6, 1.4):
+        p = d / f"walk_{v}.mcap"
+        simulate(walk_config(v, duration=4.0), p, progress=False)
+        lab = d / f"walk_{v}_labelled.mcap"
+        assert main(["estimate", str(p), "--out", str(lab)]) == 0
+        out.append(lab)
+    return out
+
+
+def _entities(rrd: Path) -> str:
+    rerun = shutil.which("rerun") or str(Path(__file__).resolve().parents[1] / ".venv" / "bin" / "rerun")
+    env = {"RERUN_ANALYTICS": "false", "PATH": "/usr/bin:/bin"}
+    return subprocess.run(
+        [rerun, "rrd", "print", "-v", str(rrd)], capture_output=True, text=True, check=True, env=env
+    ).stdout
+
+
+def test_view_writes_an_rrd_with_the_expected_entities(recordings, tmp_path, capsys) -> None:
+    rrd = tmp_path / "v.rrd"
+    assert main(["view", *map(str, recordings), "--save", str(rrd)]) == 0
+    assert "wrote" in capsys.readouterr().out and rrd.stat().st_size > 100_000
+    text = _entities(rrd)
+    for entity in (
+        "/phase/axes",
+        "/phase/walk_0_6/label/mean",
+        "/phase/walk_1_4/label/band",
+        "/signals/walk_0_6/hip_angle_deg/left",
+        "/signals/walk_1_4/torque_nm/label_right",
+        "/imu/walk_1_4/torso/gyro_z",
+    ):
+        assert entity in text, entity
+
+
+def test_phase_series_pools_both_legs_against_their_own_phase(recordings) -> None:
+    from exotwin.io import read_recording
+    from exotwin.viz.rerun_view import _phase_series
+
+    rec = read_recording(recordings[1])
+    series = _phase_series(rec)
+    assert set(series) == {"label"}  # zero-torque data: no command or prediction to show
+    c, mean, std = series["label"]
+    assert c.shape == (50,) and np.all(np.diff(c) > 0) and c[0] == pytest.approx(1.0)
+    assert np.all(np.isfinite(mean)) and np.all(std >= 0)
+    # the left leg's label at its phase equals the right leg's at its phase (symmetric gait)
+    ph_l, ph_r = rec.phase[:, 0], rec.phase[:, 1]
+    ok = np.isfinite(rec.label_nm[:, 0])
+    from exotwin.analysis import phase_binned
+
+    _, ml, _ = phase_binned(ph_l[ok], rec.label_nm[ok, 0])
+    _, mr, _ = phase_binned(ph_r[ok], rec.label_nm[ok, 1])
+    assert np.corrcoef(ml, mr)[0, 1] > 0.95
+
+
+def test_view_bad_input(tmp_path, capsys) -> None:
+    assert main(["view", str(tmp_path / "x.bag")]) == 2
+    assert ".mcap" in capsys.readouterr().err
