@@ -90,8 +90,11 @@ def _log_phase_chart(
     def y(v: FloatArray) -> FloatArray:
         return -np.asarray(v) * scale  # image-style y axis points down in 2D views
 
-    grid = [[[0, y(np.array(v))], [CHART_W, y(np.array(v))]] for v in (-top, -top / 2, 0.0, top / 2, top)]
-    grid += [[[x, y(np.array(-top))], [x, y(np.array(top))]] for x in (0, 25, 50, 75, 100)]
+    def yf(v: float) -> float:
+        return float(-v * scale)
+
+    grid = [np.array([[0.0, yf(v)], [CHART_W, yf(v)]]) for v in (-top, -top / 2, 0.0, top / 2, top)]
+    grid += [np.array([[x, yf(-top)], [x, yf(top)]]) for x in (0.0, 25.0, 50.0, 75.0, 100.0)]
     stream.log("phase/axes", rr.LineStrips2D(grid, colors=[(200, 200, 200)], radii=0.15), static=True)
     ticks = [(-8.0, float(y(np.array(v)))) for v in (-top, 0.0, top)] + [
         (float(x), float(y(np.array(-top))) + 4) for x in (0, 50, 100)
@@ -111,7 +114,7 @@ def _log_phase_chart(
                 rr.LineStrips2D([pts], colors=[colour], radii=0.5, labels=[f"{run}: {kind}"]),
                 static=True,
             )
-            stream.log(f"{path}/band", rr.LineStrips2D(band, colors=[colour + (110,)], radii=0.2), static=True)
+            stream.log(f"{path}/band", rr.LineStrips2D(band, colors=[(*colour, 110)], radii=0.2), static=True)
 
 
 def _send_series(stream: rr.RecordingStream, path: str, t: FloatArray, values: FloatArray) -> None:
