@@ -16,4 +16,13 @@ if ! .venv/bin/python -c "import torch" >/dev/null 2>&1; then
 fi
 echo "setup: installing exotwin and its extras"
 $VPIP install --quiet -e ".[dev]"
+# Headless Chromium (Debian's package) for the browser test of the Rerun view; no browser download.
+if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; then
+  SUDO=""
+  if [ "$(id -u)" != "0" ]; then SUDO="sudo -n"; fi
+  echo "setup: installing chromium (apt) for the Rerun screenshot test"
+  if ! ($SUDO apt-get install -y -qq chromium >/dev/null 2>&1 || ($SUDO apt-get update -qq >/dev/null 2>&1 && $SUDO apt-get install -y -qq chromium >/dev/null 2>&1)); then
+    echo "setup: could not install chromium; the browser test will fail (deselect it with -m 'not browser')"
+  fi
+fi
 echo "setup: done (.venv/bin/exotwin --help)"

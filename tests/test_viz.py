@@ -74,3 +74,25 @@ def test_phase_series_pools_both_legs_against_their_own_phase(recordings) -> Non
 def test_view_bad_input(tmp_path, capsys) -> None:
     assert main(["view", str(tmp_path / "x.bag")]) == 2
     assert ".mcap" in capsys.readouterr().err
+
+
+@pytest.mark.browser
+def test_the_view_renders_in_a_real_browser(recordings, tmp_path) -> None:
+    """Serve the .rrd with Rerun's web viewer on loopback, screenshot it in headless Chromium,
+    and check the phase chart is drawn: the series colours are on screen, not a blank page."""
+    import matplotlib.pyplot as plt
+
+    from exotwin.viz.rerun_view import PALETTE, build_view
+    from exotwin.viz.screenshot import screenshot_rrd
+
+    rrd = tmp_path / "v.rrd"
+    build_view([str(p) for p in recordings], save=rrd)
+    png = screenshot_rrd(rrd, tmp_path / "v.png", wait_s=25.0)
+    img = plt.imread(png)[:, :, :3]
+    h, w, _ = img.shape
+    assert (h, w) == (900, 1400)
+    top = (img[: int(h * 0.4)] * 255).astype(int)  # the phase chart's row
+    for colour in PALETTE[:2]:  # one per recording
+        near = np.all(np.abs(top - np.array(colour)) < 40, axis=2)
+        assert near.sum() > 200, f"series colour {colour} not drawn ({near.sum()} px)"
+    assert len(np.unique(top.reshape(-1, 3), axis=0)) > 50, "the chart region is nearly uniform: nothing drawn"

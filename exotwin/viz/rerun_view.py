@@ -101,6 +101,7 @@ def _log_phase_chart(
     ]
     labels = [f"{-top:+.1f} N·m", "0", f"{top:+.1f} N·m", "0 %", "50 %", "100 % gait phase"]
     stream.log("phase/ticks", rr.Points2D(ticks, labels=labels, radii=0.01, show_labels=True), static=True)
+    legend: list[tuple[str, tuple[int, ...]]] = []
     for i, (run, per) in enumerate(series.items()):
         base = np.array(PALETTE[i % len(PALETTE)], dtype=float)
         for kind, (c, mean, std) in per.items():
@@ -111,10 +112,15 @@ def _log_phase_chart(
             path = f"phase/{_entity(run)}/{kind}"
             stream.log(
                 f"{path}/mean",
-                rr.LineStrips2D([pts], colors=[colour], radii=0.5, labels=[f"{run}: {kind}"]),
+                rr.LineStrips2D([pts], colors=[colour], radii=0.5, show_labels=False, labels=[f"{run}: {kind}"]),
                 static=True,
             )
             stream.log(f"{path}/band", rr.LineStrips2D(band, colors=[(*colour, 110)], radii=0.2), static=True)
+            legend.append((f"{run}: {kind}", colour))
+    rows = [(CHART_W + 14.0, yf(top) + 5.0 * k) for k in range(len(legend))]
+    if legend:
+        stream.log("phase/legend", rr.Points2D(rows, colors=[c for _, c in legend], radii=1.2,
+                                               labels=[n for n, _ in legend], show_labels=True), static=True)  # fmt: skip
 
 
 def _send_series(stream: rr.RecordingStream, path: str, t: FloatArray, values: FloatArray) -> None:
@@ -146,7 +152,8 @@ def _log_signals(stream: rr.RecordingStream, run: str, rec: Any) -> None:
 
 def blueprint(runs: Sequence[str], has_body: bool) -> rrb.Blueprint:
     """The layout: phase chart (+ a 3D view when `has_body`) on top, hip signals and torques, then the IMUs."""
-    top: list[Any] = [rrb.Spatial2DView(origin="/phase", name="torque vs gait phase (mean ± SD)")]
+    bounds = rrb.VisualBounds2D(x_range=[-14.0, CHART_W + 75.0], y_range=[-CHART_H - 6.0, CHART_H + 10.0])
+    top: list[Any] = [rrb.Spatial2DView(origin="/phase", name="torque vs gait phase (mean ± SD)", visual_bounds=bounds)]
     if has_body:
         top.append(rrb.Spatial3DView(origin="/body", name="twin"))
     signals = []
@@ -165,7 +172,7 @@ def blueprint(runs: Sequence[str], has_body: bool) -> rrb.Blueprint:
             rrb.Horizontal(*top),
             rrb.Tabs(*signals, name="signals") if len(signals) > 1 else signals[0],
             rrb.Tabs(*imus, name="IMUs") if len(imus) > 1 else imus[0],
-            row_shares=[3, 3, 2],
+            row_shares=[4, 3, 2],
         ),
         collapse_panels=True,
     )
