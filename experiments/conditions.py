@@ -78,7 +78,9 @@ def conditions(model: Path, subject: int, duration: float, seed: int) -> dict:
         ax.plot(c * 100, mean, label="command (TCN), N·m")
         ax.fill_between(c * 100, mean - std, mean + std, alpha=0.3)
         ax2 = ax.twinx()
-        _, hz, _ = phase_binned(runs["zero"].trace.phase[ok, 1], runs["zero"].trace.human_torque_nm[ok, 1])
+        zt = runs["zero"].trace
+        zok = zt.time_s > 4.0
+        _, hz, _ = phase_binned(zt.phase[zok, 1], zt.human_torque_nm[zok, 1])
         _, ha, _ = phase_binned(tr.phase[ok, 1], tr.human_torque_nm[ok, 1])
         ax2.plot(c * 100, hz, "k--", lw=1, label="human hip, zero torque")
         ax2.plot(c * 100, ha, "r:", lw=1, label="human hip, assist")

@@ -1,0 +1,134 @@
+"""The distribution shift the paper names as its main limitation, and its mitigation, in the twin.
+
+The paper trains on data collected with the motors at zero torque; online, the motors assist,
+the motion changes and the features drift from the training distribution (Sec. V-B, Fig. 9).
+Here:
+
+1. the baseline TCN (zero-torque data) drives the twin at assistance gains 1, 4 and 8;
+   online R² against labels computed (Eq. 6) from each closed-loop run;
+2. mitigation: collect data *with the baseline in the loop* (training subjects only, gain drawn
+   uniformly in [0, 8] per recording: `exotwin dataset --controller`), label it the same way,
+   and fine-tune the baseline on zero-torque + assisted data (`exotwin train --init`);
+3. the fine-tuned model at the same gains, and offline R² on the zero-torque hold-out (no
+   regression where the baseline was good).
+
+    .venv/bin/python experiments/distribution_shift.py --data DATA_DIR --model TCN_DIR [--minutes 4]
+
+Writes docs/results/distribution_shift.{json,md} and docs/figures/distribution_shift.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from exotwin.closed_loop import online_accuracy, run_condition
+from exotwin.control import SafetyConfig, load_policy
+from exotwin.gait import SpeedSchedule, Terrain, sample_subject
+from exotwin.learn.dataset import build_dataset
+from exotwin.learn.train import TrainConfig, evaluate, train
+from exotwin.sim import TwinConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+GAINS = (1.0, 4.0, 8.0)
+TERRAINS = (("level", 1.0), ("incline:5", 1.0), ("stairs-up", 0.8))
+
+
+def online(model: Path, subject: int, duration: float) -> dict[str, dict[str, float]]:
+    out: dict[str, dict[str, float]] = {}
+    for gain in GAINS:
+        r2s, rmses = [], []
+        for terrain, speed in TERRAINS:
+            cfg = TwinConfig(subject=sample_subject(subject, 0), terrain=Terrain.parse(terrain),
+                             schedule=SpeedSchedule.constant(speed), duration_s=duration)  # fmt: skip
+            run = run_condition(cfg, "assist", load_policy(model), SafetyConfig(), gain=gain)
+            m = online_accuracy(run)
+            r2s.append(m["r2"])
+            rmses.append(m["rmse_nm"])
+        out[f"{gain:g}"] = {"r2": float(np.mean(r2s)), "rmse_nm": float(np.mean(rmses)),
+                            "r2_per_terrain": dict(zip([t for t, _ in TERRAINS], r2s, strict=True))}  # fmt: skip
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", required=True, type=Path, help="the zero-torque dataset the baseline was trained on")
+    ap.add_argument("--model", required=True, type=Path, help="the baseline TCN")
+    ap.add_argument("--work", type=Path, default=Path("out/distribution_shift"))
+    ap.add_argument("--subject", type=int, default=9)
+    ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--minutes", type=float, default=4.0, help="fine-tuning budget, minutes")
+    args = ap.parse_args()
+    index = json.loads((args.data / "index.json").read_text())
+    config = json.loads((args.model / "config.json").read_text())
+    holdout = tuple(config["train"]["holdout_subjects"])
+    train_ids = tuple(config["train_subjects"])
+    t0 = time.perf_counter()
+    result: dict = {"baseline": str(args.model), "holdout_subjects": list(holdout), "gains": list(GAINS)}
+    result["baseline_online"] = online(args.model, args.subject, args.duration)
+    print(f"baseline online: {result['baseline_online']} ({time.perf_counter() - t0:.0f} s)", flush=True)
+    # the assisted dataset sits inside the training data folder so that training reads both
+    assisted = args.data / "assisted"
+    tasks = ("walk-0.6", "walk-1.0", "walk-1.4", "incline-5", "stairs-up", "speed-changes")
+    build_dataset(assisted, subjects=max(train_ids), minutes=float(index["spec"]["minutes"]), tasks=tasks,
+                  seed=int(index["spec"]["seed"]) + 1, jobs=2, progress=False, controller=str(args.model),
+                  gain_range=(0.0, max(GAINS)), subject_ids=train_ids)  # fmt: skip
+    print(f"assisted dataset built ({time.perf_counter() - t0:.0f} s)", flush=True)
+    tuned = args.work / "tcn_tuned"
+    train(args.data, tuned, TrainConfig(epochs=100, max_minutes=args.minutes, init_from=str(args.model), lr=5e-5,
+                                        holdout_subjects=holdout), progress=False)  # fmt: skip
+    result["tuned"] = str(tuned)
+    result["tuned_online"] = online(tuned, args.subject, args.duration)
+    # offline on zero-torque hold-out data only (a dataset view without the assisted folder)
+    zero_only = args.work / "zero_only"
+    zero_only.mkdir(parents=True, exist_ok=True)
+    link = zero_only / "recordings"
+    if not link.exists():
+        link.symlink_to((args.data / "recordings").resolve())
+    result["baseline_offline"] = evaluate(args.model, zero_only)["overall"]
+    result["tuned_offline"] = evaluate(tuned, zero_only)["overall"]
+    print(json.dumps({k: v for k, v in result.items() if "online" in k or "offline" in k}, indent=1), flush=True)
+    (ROOT / "docs/results/distribution_shift.json").write_text(json.dumps(result, indent=2, default=float))
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    for key, label in (("baseline_online", "trained on zero-torque data"), ("tuned_online", "+ assisted data (fine-tuned)")):
+        ax.plot(GAINS, [result[key][f"{g:g}"]["r2"] for g in GAINS], "o-", label=label)
+    ax.set_xlabel("assistance gain")
+    ax.set_ylabel("online R² (closed loop)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs/figures/distribution_shift.png", dpi=110)
+    lines = [
+        "# Distribution shift under assistance, and its mitigation (in the twin)",
+        "",
+        f"Subject {args.subject} (held out), {args.duration:g} s per run on level 1.0 m/s, 5-degree incline and stairs; "
+        "online R² against labels computed by Eq. 6 from each closed-loop run, averaged over the three. "
+        "Generated by `experiments/distribution_shift.py`.",
+        "",
+        "| gain | online R², baseline | online R², fine-tuned with assisted data | RMSE baseline, N·m | RMSE fine-tuned, N·m |",
+        "|---|---|---|---|---|",
+    ]
+    for g in GAINS:
+        b, t = result["baseline_online"][f"{g:g}"], result["tuned_online"][f"{g:g}"]
+        lines.append(f"| {g:g} | {b['r2']:.3f} | {t['r2']:.3f} | {b['rmse_nm']:.3f} | {t['rmse_nm']:.3f} |")
+    lines += [
+        "",
+        f"Offline R² on the zero-torque hold-out: baseline {result['baseline_offline']['r2']:.3f}, "
+        f"fine-tuned {result['tuned_offline']['r2']:.3f}.",
+        "",
+        "![distribution shift](../figures/distribution_shift.png)",
+        "",
+    ]
+    (ROOT / "docs/results/distribution_shift.md").write_text("\n".join(lines))
+    print("wrote docs/results/distribution_shift.{json,md}")
+
+
+if __name__ == "__main__":
+    main()
