@@ -1,9 +1,16 @@
 """`exotwin demo`: the end-to-end job on built-in defaults.
 
-Simulates the nominal person at 0.6, 1.0 and 1.4 m/s and a small population at 1.0 m/s with
-the motors at zero torque, records each run to MCAP, labels each recording with the estimator
-(paper Eq. 6; the labelled copies carry /exo/torque_label), and prints a summary table plus a
-figure of hip angle and label against gait phase. Later slices add training and the closed loop.
+1. Simulates the nominal person at 0.6, 1.0 and 1.4 m/s and a small population at 1.0 m/s with
+   the motors at zero torque, records each run to MCAP and labels it with the estimator (paper
+   Eq. 6; the labelled copies carry /exo/torque_label); a figure of hip angle and label against
+   gait phase.
+2. Builds a small labelled dataset (6 subjects x 6 tasks), trains a small TCN on subjects 1-5.
+3. Runs Assist on (the TCN through `AssistController` and `run_loop`) against Zero torque in the
+   twin for subject 6 (held out): hip effort and the online R².
+4. Writes a Rerun recording (`demo.rrd`) of the three speeds and the assisted run, and prints a
+   summary and where everything is.
+
+About 5 minutes on 2 cores (`--quick`: about 30 s).
 """
 
 from __future__ import annotations
@@ -137,7 +144,75 @@ def run_demo(out: Path, quick: bool = False) -> list[DemoRow]:
         )
     print()
     print(f"simulated {len(jobs) * duration:g} s of walking in {wall:.1f} s; recordings in {out}/")
+    closed = _learn_and_assist(out, quick)
+    rrd = _rerun(out, rows, closed["assisted"])
+    print()
+    print("where everything is:")
+    print(f"  labelled recordings   {out}/*_labelled.mcap   (exotwin info {rows[1].path})")
     if figure is not None:
-        print(f"figure: {figure}")
-    print(f"inspect a run: exotwin info {rows[1].path}")
+        print(f"  figure                {figure}")
+    print(f"  dataset               {closed['dataset']}")
+    print(f"  trained TCN           {closed['model']}   (exotwin evaluate {closed['model']} {closed['dataset']})")
+    print(f"  assisted run          {closed['assisted']}")
+    if rrd is not None:
+        print(f"  Rerun recording       {rrd}   (rerun {rrd}, or exotwin view ... --serve)")
+    print(f"total {time.perf_counter() - t0:.0f} s")
     return rows
+
+
+def _learn_and_assist(out: Path, quick: bool) -> dict[str, Path]:
+    """Dataset -> small TCN -> Assist on vs Zero torque in the twin, with a table."""
+    from exotwin.closed_loop import online_accuracy, relative_change, run_condition
+    from exotwin.control import SafetyConfig, load_policy
+    from exotwin.io import Recorder
+    from exotwin.learn.dataset import build_dataset
+    from exotwin.learn.train import TrainConfig, evaluate, train
+
+    subjects = 2 if quick else 6
+    tasks = ("walk-1.0",) if quick else ("walk-0.6", "walk-1.0", "walk-1.4", "incline-5", "stairs-up", "speed-changes")
+    minutes = 0.15 if quick else 0.5
+    data, model = out / "dataset", out / "tcn"
+    t0 = time.perf_counter()
+    print(
+        f"\nbuilding a dataset: {subjects} subjects x {len(tasks)} tasks x {minutes:g} min (labelled) ...", flush=True
+    )
+    build_dataset(data, subjects=subjects, minutes=minutes, tasks=tasks, seed=0, jobs=2, progress=False)
+    budget = 0.1 if quick else 2.5
+    print(f"training a small TCN for {budget:g} min on subjects 1-{subjects - 1} ...", flush=True)
+    cfg = TrainConfig(epochs=1 if quick else 100, max_minutes=budget, lr=1e-3, holdout_subjects=(subjects,),
+                      model_kwargs={"channels": 16 if quick else 64})  # fmt: skip
+    summary = train(data, model, cfg, progress=None)
+    offline = evaluate(model, data)["overall"]
+    print(f"  {summary['parameters']:,} parameters, {summary['epochs']} epochs in {summary['seconds']:.0f} s; "
+          f"held-out R² {offline['r2']:.3f} (RMSE {offline['rmse_nm']:.3f} N·m)", flush=True)  # fmt: skip
+    duration = 8.0 if quick else 20.0
+    twin = TwinConfig(subject=sample_subject(subjects, seed=0), schedule=SpeedSchedule.constant(1.0),
+                      duration_s=duration, seed=0)  # fmt: skip
+    assisted = out / "assist_walk_1.0.mcap"
+    print(f"Assist on vs Zero torque, subject {subjects} (held out), 1.0 m/s, {duration:g} s ...", flush=True)
+    skip = 3.0 if quick else 4.0
+    zero = run_condition(twin, "zero", skip_s=skip)
+    with Recorder(assisted, {**twin.to_dict(), "controller": str(model)}) as rec:
+        assist = run_condition(twin, "assist", load_policy(model), SafetyConfig(), skip_s=skip, recorder=rec)
+    on = online_accuracy(assist, skip_s=skip)
+    print()
+    print(f"{'condition':12s} {'hip torque RMS':>15s} {'positive hip work':>18s} {'assist RMS':>11s}")
+    print(f"{'':12s} {'N·m':>15s} {'J/stride':>18s} {'N·m':>11s}")
+    for name, r in (("zero torque", zero), ("assist on", assist)):
+        m = r.metrics
+        print(f"{name:12s} {m['hip_torque_rms_nm']:15.2f} {m['hip_positive_work_j']:18.2f} {m['assist_rms_nm']:11.2f}")
+    dw = relative_change(assist.metrics["hip_positive_work_j"], zero.metrics["hip_positive_work_j"])
+    print(f"assistance changes positive hip work by {dw:+.2f} % (the twin's joint-moment measure, not metabolic "
+          f"cost: docs/results/conditions.md); online R² {on['r2']:.3f}; {len(assist.faults)} faults; "
+          f"{time.perf_counter() - t0:.0f} s")  # fmt: skip
+    return {"dataset": data, "model": model, "assisted": assisted}
+
+
+def _rerun(out: Path, rows: list[DemoRow], assisted: Path) -> Path | None:
+    try:
+        from exotwin.viz.rerun_view import build_view
+    except ImportError:
+        return None
+    rrd = out / "demo.rrd"
+    build_view([str(r.path) for r in rows if r.subject == 0] + [str(assisted)], save=rrd)
+    return rrd

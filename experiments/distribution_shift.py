@@ -98,7 +98,10 @@ def main() -> None:
     print(json.dumps({k: v for k, v in result.items() if "online" in k or "offline" in k}, indent=1), flush=True)
     (ROOT / "docs/results/distribution_shift.json").write_text(json.dumps(result, indent=2, default=float))
     fig, ax = plt.subplots(figsize=(5, 3.2))
-    for key, label in (("baseline_online", "trained on zero-torque data"), ("tuned_online", "+ assisted data (fine-tuned)")):
+    for key, label in (
+        ("baseline_online", "trained on zero-torque data"),
+        ("tuned_online", "+ assisted data (fine-tuned)"),
+    ):
         ax.plot(GAINS, [result[key][f"{g:g}"]["r2"] for g in GAINS], "o-", label=label)
     ax.set_xlabel("assistance gain")
     ax.set_ylabel("online R² (closed loop)")

@@ -82,6 +82,13 @@ def test_demo_quick_end_to_end(tmp_path, capsys):
     rec = read_recording(tmp_path / "demo" / "walk_1.0_labelled.mcap")
     assert rec.label_nm is not None and rec.topics["/exo/torque_label"] == len(rec) - 25
     assert (tmp_path / "demo" / "hip_angle_vs_phase.png").stat().st_size > 10_000
+    # the learning and closed-loop half: a model, an assisted recording, a Rerun file
+    assert (tmp_path / "demo" / "tcn" / "model.pt").is_file()
+    assisted = read_recording(tmp_path / "demo" / "assist_walk_1.0.mcap")
+    assert assisted.controller is not None and assisted.prediction_nm is not None and assisted.faults == []
+    assert (tmp_path / "demo" / "demo.rrd").stat().st_size > 100_000
+    for needle in ("Assist on vs Zero torque", "online R²", "Rerun recording", "where everything is"):
+        assert needle in text, needle
 
 
 def test_estimate_mcap_and_csv(tmp_path, capsys):
