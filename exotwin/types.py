@@ -29,6 +29,7 @@ __all__ = [
     "IMU_NAMES",
     "MOTOR_NAMES",
     "N_FEATURES",
+    "TWIN_BODY_FRAMES",
     "ImuReading",
     "MotorReading",
     "Observation",
@@ -37,6 +38,11 @@ __all__ = [
 ]
 
 IMU_NAMES: tuple[str, str, str] = ("thigh_left", "thigh_right", "torso")
+TWIN_BODY_FRAMES: tuple[str, ...] = (
+    "torso", "thigh_left", "shank_left", "foot_left", "thigh_right", "shank_right", "foot_right",
+    "exo_waist", "exo_thigh_left", "exo_thigh_right",
+)  # fmt: skip
+"""Body frames of the twin published on /tf (parent "world"); the exo ones are NaN without the exo."""
 MOTOR_NAMES: tuple[str, str] = ("hip_left", "hip_right")
 
 FEATURE_NAMES: tuple[str, ...] = tuple(

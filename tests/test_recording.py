@@ -57,9 +57,17 @@ def test_a_ros2_tool_decodes_the_same_values(recorded):
         assert "exotwin" in meta and '"walk"' in meta["exotwin"]["task"]
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
-            assert message.log_time == decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec
+            header = decoded.transforms[0].header if channel.topic == "/tf" else decoded.header
+            assert message.log_time == header.stamp.sec * 10**9 + header.stamp.nanosec
             seen.setdefault(channel.topic, []).append(decoded)
     assert set(seen) == {t for t in TOPICS if t not in ("/exo/torque_label", "/exo/torque_predict", "/exo/controller")}
+    tf = seen["/tf"][123]
+    assert [t.child_frame_id for t in tf.transforms][:2] == ["torso", "thigh_left"]
+    assert all(t.header.frame_id == "world" for t in tf.transforms)
+    pos = tf.transforms[1].transform.translation
+    np.testing.assert_array_equal([pos.x, pos.y, pos.z], tr.body_pos_m[123, 1])
+    q = tf.transforms[1].transform.rotation
+    np.testing.assert_array_equal([q.w, q.x, q.y, q.z], tr.body_quat_wxyz[123, 1])
     imu = seen["/imu/thigh_right"][123]
     assert imu.header.frame_id == "imu_thigh_right"
     assert imu.orientation_covariance[0] == -1.0  # REP-145: orientation unknown
@@ -211,3 +219,25 @@ def test_unchunked_foreign_messages_are_decoded_not_dropped(tmp_path):
         w.finish()
     rec = read_recording(path)
     np.testing.assert_allclose(rec.motor_angle_rad[:, 0], 0.1 * np.arange(4))
+
+
+def test_body_poses_on_tf_agree_with_the_joint_angles(walks):
+    """Two independent routes to the hip angle: the thigh's orientation relative to the torso
+    (from the /tf frame sensors) and the hip joint sensor; the foot hangs below the knee."""
+    tr = walks[1.0]
+
+    def rot(q):  # (N, 4) w, x, y, z -> (N, 3, 3)
+        w, x, y, z = q.T
+        return np.stack([
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ], 1)  # fmt: skip
+
+    rel = np.einsum("nji,njk->nik", rot(tr.body_quat_wxyz[:, 0]), rot(tr.body_quat_wxyz[:, 1]))
+    angle_about_y = np.arctan2(rel[:, 0, 2], rel[:, 0, 0])
+    hip = tr.human_angle_rad[:, 0]
+    sign = np.sign(np.dot(angle_about_y, hip))
+    np.testing.assert_allclose(sign * angle_about_y, hip, atol=1e-9)
+    assert np.all(tr.body_pos_m[:, 3, 2] < tr.body_pos_m[:, 2, 2])  # foot below knee (shank frame)
+    assert np.all(np.isfinite(tr.body_pos_m))  # the exo bodies exist in this run

@@ -47,6 +47,8 @@ def test_view_writes_an_rrd_with_the_expected_entities(recordings, tmp_path, cap
         "/signals/walk_0_6/hip_angle_deg/left",
         "/signals/walk_1_4/torque_nm/label_right",
         "/imu/walk_1_4/torso/gyro_z",
+        "/body/thigh_left",
+        "/body/exo_thigh_right",
     ):
         assert entity in text, entity
 

@@ -18,6 +18,7 @@ topic                 type                         content
 /exo/controller       sensor_msgs/msg/JointState   position = assist_gain, fault_latched,
                                                    stopped, compute_ms, late_ms (per tick)
 /exo/faults           JSON (`exotwin/Fault`)       one message per fault: time_s, code, reason
+/tf                   tf2_msgs/msg/TFMessage       twin body poses (world -> TWIN_BODY_FRAMES)
 ====================  ===========================  ==========================================
 
 A metadata record named `exotwin` holds the run's settings (each value JSON-encoded).
@@ -48,13 +49,16 @@ from exotwin.errors import RecordingError
 from exotwin.io.ros2 import (
     IMU_DEF,
     JOINT_STATE_DEF,
+    TF_DEF,
     CdrLayout,
     encode_imu,
     encode_joint_state,
+    encode_tf,
     imu_layout,
     joint_state_layout,
+    tf_layout,
 )
-from exotwin.types import IMU_NAMES, features_from_arrays
+from exotwin.types import IMU_NAMES, TWIN_BODY_FRAMES, features_from_arrays
 
 __all__ = ["CONTROLLER_FIELDS", "FAULT_TOPIC", "TOPICS", "Recorder", "Recording", "read_recording", "recording_summary"]
 
@@ -82,6 +86,7 @@ TOPICS: dict[str, _Topic] = {
     "/gait/phase": _Topic("sensor_msgs/msg/JointState", joint_state_layout(("left", "right"), ("position",))),
     "/exo/torque_predict": _Topic("sensor_msgs/msg/JointState", joint_state_layout(MOTORS, ("effort",))),
     "/exo/controller": _Topic("sensor_msgs/msg/JointState", joint_state_layout(CONTROLLER_FIELDS, ("position",))),
+    "/tf": _Topic("tf2_msgs/msg/TFMessage", tf_layout(TWIN_BODY_FRAMES)),
 }
 FAULT_TOPIC = "/exo/faults"
 _FAULT_SCHEMA = json.dumps(
@@ -90,7 +95,11 @@ _FAULT_SCHEMA = json.dumps(
         "properties": {"time_s": {"type": "number"}, "code": {"type": "string"}, "reason": {"type": "string"}},
     }
 )
-_DEFS = {"sensor_msgs/msg/Imu": IMU_DEF, "sensor_msgs/msg/JointState": JOINT_STATE_DEF}
+_DEFS = {
+    "sensor_msgs/msg/Imu": IMU_DEF,
+    "sensor_msgs/msg/JointState": JOINT_STATE_DEF,
+    "tf2_msgs/msg/TFMessage": TF_DEF,
+}
 
 
 class Recorder:
@@ -174,6 +183,12 @@ class Recorder:
         """One JointState sample on `topic` (fields as the topic's layout has them)."""
         self._add(topic, stamp_ns, encode_joint_state(TOPICS[topic].layout, stamp_ns, position, velocity, effort))
 
+    def write_tf(self, stamp_ns: int, pos_m: FloatArray, quat_wxyz: FloatArray) -> None:
+        """Body poses (B, 3) m and (B, 4) w, x, y, z of TWIN_BODY_FRAMES on /tf (NaN bodies as identity at 0)."""
+        pos = np.where(np.isfinite(pos_m), pos_m, 0.0)
+        quat = np.where(np.isfinite(quat_wxyz), quat_wxyz, np.array([1.0, 0.0, 0.0, 0.0]))
+        self._add("/tf", stamp_ns, encode_tf(TOPICS["/tf"].layout, stamp_ns, pos, quat))
+
     def write_fault(self, stamp_ns: int, fault: Mapping[str, Any]) -> None:
         """One fault event (time_s, code, reason) on /exo/faults, flushed at once."""
         if self._fault_channel is None:
@@ -200,6 +215,7 @@ class Recorder:
         """Write every tick of a `exotwin.sim.TwinTrace` (commands (T, 2) if given)."""
         stamps = np.round(np.asarray(trace.time_s) * 1e9).astype(np.int64)
         exo = self.has("/exo/joint_states")
+        tf = self.has("/tf") and hasattr(trace, "body_pos_m")
         for i, stamp in enumerate(stamps.tolist()):
             if exo:
                 for k, name in enumerate(IMU_NAMES):
@@ -222,6 +238,8 @@ class Recorder:
                 trace.human_torque_nm[i],
             )
             self.write_joints("/gait/phase", stamp, position=trace.phase[i])
+            if tf:
+                self.write_tf(stamp, trace.body_pos_m[i], trace.body_quat_wxyz[i])
             self.end_tick()
 
     def close(self) -> None:
@@ -269,6 +287,8 @@ class Recording:
         prediction_nm: (N, 2) the policy's raw output; controller: (N, 5) per tick
             `CONTROLLER_FIELDS` (assist_gain, fault_latched, stopped, compute_ms, late_ms).
         faults: fault events (dicts with time_s, code, reason), oldest first.
+        body_pos_m, body_quat_xyzw: (N, B, 3) and (N, B, 4) poses of TWIN_BODY_FRAMES from /tf
+            (simulated recordings), ROS quaternion order x, y, z, w.
         truncated: the file ended early (a writer that died); data up to the cut is here.
     """
 
@@ -291,6 +311,8 @@ class Recording:
     prediction_nm: FloatArray | None = None
     controller: FloatArray | None = None
     faults: list[dict[str, Any]] = field(default_factory=list)
+    body_pos_m: FloatArray | None = None
+    body_quat_xyzw: FloatArray | None = None
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -311,8 +333,9 @@ def _decode_uniform(
         return None
     idx = (offsets + 31)[:, None] + np.arange(layout.size)
     raw = chunk[idx]
+    a = layout.stamp_at + 8  # the frame id's length follows the stamp
     if not np.array_equal(
-        raw[:, 12:16], np.broadcast_to(np.frombuffer(layout.template[12:16], np.uint8), (len(offsets), 4))
+        raw[:, a : a + 4], np.broadcast_to(np.frombuffer(layout.template[a : a + 4], np.uint8), (len(offsets), 4))
     ):
         return None
     return layout.decode(raw)
@@ -326,6 +349,23 @@ def _decode_generic(data: list[bytes], schema: str, definition: str, topic: str)
     out: dict[str, list[Any]] = {"stamp_ns": []}
     for raw in data:
         msg = decode(raw)
+        if schema.endswith("TFMessage"):
+            by_child = {t.child_frame_id: t for t in msg.transforms}
+            if not msg.transforms:
+                continue
+            first = msg.transforms[0].header.stamp
+            out["stamp_ns"].append(first.sec * 1_000_000_000 + first.nanosec)
+            for b, name in enumerate(TWIN_BODY_FRAMES):
+                t = by_child.get(name)
+                tr = (
+                    [t.transform.translation.x, t.transform.translation.y, t.transform.translation.z]
+                    if t
+                    else [np.nan] * 3
+                )
+                q = t.transform.rotation if t else None
+                out.setdefault(f"translation_{b}", []).append(tr)
+                out.setdefault(f"rotation_{b}", []).append([q.x, q.y, q.z, q.w] if q else [np.nan] * 4)
+            continue
         out["stamp_ns"].append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
         if schema.endswith("Imu"):
             out.setdefault("angular_velocity", []).append(
@@ -575,11 +615,26 @@ def _assemble(p: Path, channels: dict[int, _Channel], metadata: dict[str, Any], 
         topics={t: len(v["stamp_ns"]) for t, v in by_topic.items()},
         prediction_nm=aligned("/exo/torque_predict", "effort", 2),
         controller=aligned("/exo/controller", "position", len(CONTROLLER_FIELDS)),
+        body_pos_m=_poses(by_topic, stamps, "translation", 3),
+        body_quat_xyzw=_poses(by_topic, stamps, "rotation", 4),
         faults=sorted(
             (e for ch in channels.values() if ch.topic == FAULT_TOPIC for e in ch.events),
             key=lambda e: e.get("time_s", 0.0) if isinstance(e.get("time_s"), (int, float)) else 0.0,
         ),
     )
+
+
+def _poses(by_topic: dict[str, dict[str, FloatArray]], stamps: FloatArray, key: str, width: int) -> FloatArray | None:
+    src = by_topic.get("/tf")
+    if src is None:
+        return None
+    out = np.full((len(stamps), len(TWIN_BODY_FRAMES), width), np.nan)
+    pos = np.searchsorted(src["stamp_ns"], stamps)
+    ok = pos < len(src["stamp_ns"])
+    ok[ok] = src["stamp_ns"][pos[ok]] == stamps[ok]
+    for b in range(len(TWIN_BODY_FRAMES)):
+        out[ok, b] = src[f"{key}_{b}"][pos[ok]]
+    return out
 
 
 def recording_summary(rec: Recording) -> dict[str, Any]:

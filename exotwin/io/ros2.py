@@ -22,11 +22,14 @@ __all__ = [
     "IMU_DEF",
     "JOINT_FIELDS",
     "JOINT_STATE_DEF",
+    "TF_DEF",
     "CdrLayout",
     "encode_imu",
     "encode_joint_state",
+    "encode_tf",
     "imu_layout",
     "joint_state_layout",
+    "tf_layout",
 ]
 
 _SEP = "=" * 80 + "\n"
@@ -49,6 +52,21 @@ IMU_DEF = (
     + "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
     + _SEP
     + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+)
+TF_DEF = (
+    "geometry_msgs/TransformStamped[] transforms\n"
+    + _SEP
+    + "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n"
+    + _SEP
+    + _HEADER
+    + _SEP
+    + _TIME
+    + _SEP
+    + "MSG: geometry_msgs/Transform\ngeometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n"
+    + _SEP
+    + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+    + _SEP
+    + "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
 )
 JOINT_STATE_DEF = (
     "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n"
@@ -97,6 +115,8 @@ class CdrLayout:
 
     template: bytes
     blocks: dict[str, tuple[int, int]]
+    stamp_at: int = 4  # byte offset of the (first) header stamp
+    stamps: tuple[int, ...] = ()  # further stamps to fill (one per TransformStamped)
 
     @property
     def size(self) -> int:
@@ -105,8 +125,9 @@ class CdrLayout:
     def decode(self, raw: npt.NDArray[np.uint8]) -> dict[str, npt.NDArray[np.float64]]:
         """Decode (N, size) message bytes into 'stamp_ns' (N,) and each block (N, n)."""
         out: dict[str, npt.NDArray[np.float64]] = {}
-        sec = raw[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
-        nsec = raw[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
+        a = self.stamp_at
+        sec = raw[:, a : a + 4].copy().view("<i4")[:, 0].astype(np.int64)
+        nsec = raw[:, a + 4 : a + 8].copy().view("<u4")[:, 0].astype(np.int64)
         out["stamp_ns"] = (sec * 1_000_000_000 + nsec).astype(np.float64)
         for name, (at, n) in self.blocks.items():
             out[name] = raw[:, at : at + 8 * n].copy().view("<f8")
@@ -156,8 +177,38 @@ def joint_state_layout(names: Sequence[str], fields: Sequence[str] = JOINT_FIELD
 
 def _stamp(layout: CdrLayout, stamp_ns: int) -> bytearray:
     msg = bytearray(layout.template)
-    struct.pack_into("<iI", msg, 4, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+    for at in (layout.stamp_at, *layout.stamps):
+        struct.pack_into("<iI", msg, at, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
     return msg
+
+
+def tf_layout(children: Sequence[str], parent: str = "world") -> CdrLayout:
+    """Layout of a tf2_msgs/msg/TFMessage with one TransformStamped per child frame (all from
+    `parent`); blocks `translation_i` (3) and `rotation_i` (4: x, y, z, w) per child."""
+    buf = _Buf()
+    buf.u32(len(children))
+    stamps = []
+    blocks = {}
+    for i, child in enumerate(children):
+        buf.align(4)
+        stamps.append(len(buf.b))
+        _header(buf, parent)
+        buf.string(child)
+        blocks[f"translation_{i}"] = (buf.f64_block(3), 3)
+        blocks[f"rotation_{i}"] = (buf.f64_block(4), 4)
+    return CdrLayout(bytes(buf.b), blocks, stamp_at=stamps[0], stamps=tuple(stamps[1:]))
+
+
+def encode_tf(
+    layout: CdrLayout, stamp_ns: int, pos_m: npt.NDArray[np.float64], quat_wxyz: npt.NDArray[np.float64]
+) -> bytes:
+    """Encode a TFMessage: pos (B, 3) m, MuJoCo quaternions (B, 4) w, x, y, z (written x, y, z, w)."""
+    msg = _stamp(layout, stamp_ns)
+    for i in range(len(pos_m)):
+        struct.pack_into("<3d", msg, layout.blocks[f"translation_{i}"][0], *pos_m[i])
+        w, x, y, z = quat_wxyz[i]
+        struct.pack_into("<4d", msg, layout.blocks[f"rotation_{i}"][0], x, y, z, w)
+    return bytes(msg)
 
 
 # REP-145: orientation unknown -> orientation_covariance[0] = -1.

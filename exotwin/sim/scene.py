@@ -179,6 +179,15 @@ def build_scene(
             tendon.add("joint", joint=device.find("joint", f"hip_{side}"), coef=-1.0)
             person.sensor.add("tendonpos", name=f"cuff_{side}_pos", tendon=tendon)
             person.sensor.add("tendonvel", name=f"cuff_{side}_vel", tendon=tendon)
+    for body in ("torso", "thigh_left", "shank_left", "foot_left", "thigh_right", "shank_right", "foot_right"):
+        el = person.find("body", body)
+        person.sensor.add("framepos", name=f"pose_{body}_pos", objtype="xbody", objname=el)
+        person.sensor.add("framequat", name=f"pose_{body}_quat", objtype="xbody", objname=el)
+    if exo:
+        for body in ("waist", "thigh_left", "thigh_right"):
+            el = device.find("body", body)
+            device.sensor.add("framepos", name=f"pose_{body}_pos", objtype="xbody", objname=el)
+            device.sensor.add("framequat", name=f"pose_{body}_quat", objtype="xbody", objname=el)
     arena.attach(person)
     arena.option.flag.contact = "disable"  # nothing collides in the twin (see models/scenes/README.md)
     return arena

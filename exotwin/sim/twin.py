@@ -33,6 +33,7 @@ from exotwin.gait.schedule import SpeedSchedule
 from exotwin.gait.subject import Subject
 from exotwin.sim.scene import ANKLE_HEIGHT_PER_H, EXO_PREFIX, CouplingParams, build_scene, compile_scene
 from exotwin.sim.sensors import N_SENSED, SensorConfig, SensorModel
+from exotwin.types import TWIN_BODY_FRAMES
 
 __all__ = ["AK80_9_NO_LOAD_SPEED_RAD_S", "Twin", "TwinConfig", "TwinSample", "TwinTrace"]
 
@@ -132,6 +133,8 @@ class TwinSample:
     interaction_torque_nm: FloatArray  # (2,): torque of the exoskeleton on the person, flexion +
     phase: FloatArray  # (2,)
     speed_m_s: float
+    body_pos_m: FloatArray  # (B, 3) world positions of TWIN_BODY_FRAMES (NaN for the exo without it)
+    body_quat_wxyz: FloatArray  # (B, 4) world orientations, MuJoCo order w, x, y, z
 
 
 @dataclass(frozen=True)
@@ -150,6 +153,8 @@ class TwinTrace:
     interaction_torque_nm: FloatArray
     phase: FloatArray
     speed_m_s: FloatArray
+    body_pos_m: FloatArray
+    body_quat_wxyz: FloatArray
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -257,6 +262,11 @@ class Twin:
         self._s_human_q = sensors([_HUMAN + f"{j}_pos" for j in joints])
         self._s_human_v = sensors([_HUMAN + f"{j}_vel" for j in joints])
         self._s_human_t = sensors([_HUMAN + f"{j}_torque" for j in joints])
+        human_bodies = ("torso", "thigh_left", "shank_left", "foot_left", "thigh_right", "shank_right", "foot_right")
+        exo_bodies = ("waist", "thigh_left", "thigh_right") if self.config.exo else ()
+        names = [_HUMAN + f"pose_{b}" for b in human_bodies] + [_EXO + f"pose_{b}" for b in exo_bodies]
+        self._s_pose_pos = sensors([n + "_pos" for n in names])
+        self._s_pose_quat = sensors([n + "_quat" for n in names])
         if self.config.exo:
             imus = ("imu_thigh_left", "imu_thigh_right", "imu_torso")
             sides = ("left", "right")
@@ -476,7 +486,15 @@ class Twin:
             interaction_torque_nm=interaction,
             phase=plan.phase[rows],
             speed_m_s=plan.speed_m_s[rows],
+            body_pos_m=self._poses(sd, self._s_pose_pos, 3, t),
+            body_quat_wxyz=self._poses(sd, self._s_pose_quat, 4, t),
         )
+
+    def _poses(self, sd: FloatArray, idx: npt.NDArray[np.int64], width: int, t: int) -> FloatArray:
+        out = np.full((t, len(TWIN_BODY_FRAMES), width), np.nan)
+        n = len(idx) // width
+        out[:, :n] = sd[:, idx].reshape(t, n, width)
+        return out
 
     @property
     def time_s(self) -> float:

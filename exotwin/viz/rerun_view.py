@@ -8,10 +8,11 @@ rerun-sdk 0.41).
   phase) with a +-1 SD band. Rerun's plots have time on x, so this is drawn as 2D line strips on
   a chart with its own axes (x: gait phase %, y: N·m, tick labels in N·m);
 * time series: hip angles (deg, at the edge), velocities (rad/s), torques (N·m);
-* the 18 IMU channels.
+* the 18 IMU channels;
+* a 3D view of the twin's bodies posed per frame from /tf (the first simulated recording).
 
 Entity paths: ``/phase/...``, ``/signals/{run}/hip_angle_deg/{left,right}``,
-``/signals/{run}/torque_nm/{kind}_{left,right}``, ``/imu/{run}/{imu}/{accel,gyro}_{x,y,z}``.
+``/signals/{run}/torque_nm/{kind}_{left,right}``, ``/imu/{run}/{imu}/{accel,gyro}_{x,y,z}``, ``/body/{frame}``.
 """
 
 from __future__ import annotations
@@ -150,6 +151,44 @@ def _log_signals(stream: rr.RecordingStream, run: str, rec: Any) -> None:
                 _send_series(stream, f"imu/{_entity(run)}/{imu}/{ch}", t, rec.features[:, 6 * i + j])
 
 
+# body-local boxes (centre, half sizes), m: a schematic of the twin's bodies
+_BODY_BOXES = {
+    "torso": ((0.0, 0.0, 0.28), (0.09, 0.15, 0.26)),
+    "thigh": ((0.0, 0.0, -0.21), (0.055, 0.055, 0.2)),
+    "shank": ((0.0, 0.0, -0.21), (0.04, 0.04, 0.2)),
+    "foot": ((0.065, 0.0, -0.043), (0.13, 0.045, 0.025)),
+    "exo_waist": ((-0.09, 0.0, 0.08), (0.05, 0.2, 0.06)),
+    "exo_thigh": ((0.0, 0.0, -0.14), (0.015, 0.012, 0.14)),
+}
+
+
+def _log_bodies(stream: rr.RecordingStream, rec: Any) -> bool:
+    """The twin's bodies posed per frame from the recording's /tf."""
+    from exotwin.types import TWIN_BODY_FRAMES
+
+    if rec.body_pos_m is None or rec.body_quat_xyzw is None:
+        return False
+    t = np.asarray(rec.time_s)
+    for b, name in enumerate(TWIN_BODY_FRAMES):
+        pos, quat = rec.body_pos_m[:, b], rec.body_quat_xyzw[:, b]
+        ok = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(quat), axis=1) & (np.abs(quat).sum(axis=1) > 0)
+        if not ok.any() or (name.startswith("exo") and np.allclose(pos[ok], 0.0)):
+            continue
+        kind = (
+            "exo_waist" if name == "exo_waist" else "exo_thigh" if name.startswith("exo_thigh") else name.split("_")[0]
+        )
+        centre, half = _BODY_BOXES[kind]
+        colour = (90, 90, 100) if name.startswith("exo") else (225, 190, 160)
+        stream.log(
+            f"body/{name}",
+            rr.Boxes3D(centers=[centre], half_sizes=[half], colors=[colour], fill_mode="solid"),
+            static=True,
+        )
+        stream.send_columns(f"body/{name}", indexes=[rr.TimeColumn("time", duration=t[ok])],
+                            columns=rr.Transform3D.columns(translation=pos[ok], quaternion=quat[ok]))  # fmt: skip
+    return True
+
+
 def blueprint(runs: Sequence[str], has_body: bool) -> rrb.Blueprint:
     """The layout: phase chart (+ a 3D view when `has_body`) on top, hip signals and torques, then the IMUs."""
     bounds = rrb.VisualBounds2D(x_range=[-14.0, CHART_W + 75.0], y_range=[-CHART_H - 6.0, CHART_H + 10.0])
@@ -207,7 +246,8 @@ def build_view(
         while n in names:
             n += "'"
         names.append(n)
-    bp = blueprint(names, has_body=False)
+    body = next((r for r in recs if r.body_pos_m is not None), None)
+    bp = blueprint(names, has_body=body is not None)
     if save is not None:
         Path(save).parent.mkdir(parents=True, exist_ok=True)
         stream.save(str(save), default_blueprint=bp)
@@ -225,6 +265,8 @@ def build_view(
     _log_phase_chart(stream, {n: _phase_series(r) for n, r in zip(names, recs, strict=True)})
     for n, r in zip(names, recs, strict=True):
         _log_signals(stream, n, r)
+    if body is not None:
+        _log_bodies(stream, body)
     stream.flush()
     return stream
 
