@@ -249,6 +249,33 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+EXPERIMENTS = {
+    "speeds": ("speeds.py", []),
+    "models": ("models.py", []),
+    "conditions": ("conditions.py", ["--part", "conditions"]),
+    "speed-changes": ("conditions.py", ["--part", "speed-changes"]),
+    "estimation-sensitivity": ("estimation_sensitivity.py", []),
+    "distribution-shift": ("distribution_shift.py", []),
+    "model-card": ("model_card.py", []),
+}
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    import runpy
+
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    script, extra = EXPERIMENTS[args.name]
+    path = root / script
+    if not path.is_file():
+        raise ConfigError(
+            f"{path} not found: the experiments ship with the source checkout (git clone, pip install -e .)"
+        )
+    sys.argv = [str(path), *extra, *args.args]
+    sys.path.insert(0, str(root))
+    runpy.run_path(str(path), run_name="__main__")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from exotwin.demo import run_demo
 
@@ -521,6 +548,11 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("--serve", action="store_true", help="serve Rerun's web viewer on loopback")
     view.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
     view.set_defaults(func=_cmd_view)
+
+    exp = sub.add_parser("experiment", help="reproduce one of the paper's experiments in the twin (docs/results/)")
+    exp.add_argument("name", choices=sorted(EXPERIMENTS), help="which experiment")
+    exp.add_argument("args", nargs=argparse.REMAINDER, help="passed to the experiment script (e.g. --model DIR)")
+    exp.set_defaults(func=_cmd_experiment)
 
     demo = sub.add_parser("demo", help="the end-to-end demo on built-in defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")

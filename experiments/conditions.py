@@ -10,7 +10,8 @@ from the closed-loop recording itself. Assistance gain 1 is the labels' own scal
 run as well to show the twin's dose-response (see docs/results/conditions.md for what the
 effort measure can and cannot stand for).
 
-    .venv/bin/python experiments/conditions.py --model MODEL_DIR [--subject 9] [--duration 30]
+    .venv/bin/python experiments/conditions.py [--model MODEL_DIR] [--subject 9] [--duration 30] [--part ...]
+    exotwin experiment conditions        (speed-changes: `exotwin experiment speed-changes`)
 
 Writes docs/results/conditions.{json,md} and docs/figures/conditions_*.png.
 """
@@ -192,15 +193,26 @@ def page(res: dict) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--model", required=True, type=Path)
+    ap.add_argument("--model", type=Path, default=None, help="a TCN folder (default: build the corpus and train one)")
+    ap.add_argument("--work", type=Path, default=Path("out/experiments"), help="where the default corpus and model go")
+    ap.add_argument("--part", choices=("all", "conditions", "speed-changes"), default="all")
     ap.add_argument("--subject", type=int, default=9)
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    res = {"conditions": conditions(args.model, args.subject, args.duration, args.seed),
-           "speed_changes": speed_changes(args.model, args.subject, args.seed)}  # fmt: skip
-    (ROOT / "docs/results/conditions.json").write_text(json.dumps(res, indent=2, default=float))
-    (ROOT / "docs/results/conditions.md").write_text(page(res))
+    if args.model is None:
+        from _models import ensure_model
+
+        args.model = ensure_model(args.work)
+    path = ROOT / "docs/results/conditions.json"
+    res = json.loads(path.read_text()) if path.exists() and args.part != "all" else {}
+    if args.part in ("all", "conditions"):
+        res["conditions"] = conditions(args.model, args.subject, args.duration, args.seed)
+    if args.part in ("all", "speed-changes"):
+        res["speed_changes"] = speed_changes(args.model, args.subject, args.seed)
+    path.write_text(json.dumps(res, indent=2, default=float))
+    if "conditions" in res and "speed_changes" in res:
+        (ROOT / "docs/results/conditions.md").write_text(page(res))
     print("wrote docs/results/conditions.{json,md} and docs/figures/conditions_torque_vs_phase.png, speed_changes.png")
 
 

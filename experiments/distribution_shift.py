@@ -12,7 +12,8 @@ Here:
 3. the fine-tuned model at the same gains, and offline R² on the zero-torque hold-out (no
    regression where the baseline was good).
 
-    .venv/bin/python experiments/distribution_shift.py --data DATA_DIR --model TCN_DIR [--minutes 4]
+    .venv/bin/python experiments/distribution_shift.py [--data DATA_DIR --model TCN_DIR] [--minutes 4]
+    exotwin experiment distribution-shift
 
 Writes docs/results/distribution_shift.{json,md} and docs/figures/distribution_shift.png.
 """
@@ -60,13 +61,17 @@ def online(model: Path, subject: int, duration: float) -> dict[str, dict[str, fl
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", required=True, type=Path, help="the zero-torque dataset the baseline was trained on")
-    ap.add_argument("--model", required=True, type=Path, help="the baseline TCN")
+    ap.add_argument("--data", type=Path, default=None, help="the zero-torque dataset the baseline was trained on")
+    ap.add_argument("--model", type=Path, default=None, help="the baseline TCN (default: train one)")
     ap.add_argument("--work", type=Path, default=Path("out/distribution_shift"))
     ap.add_argument("--subject", type=int, default=9)
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--minutes", type=float, default=4.0, help="fine-tuning budget, minutes")
     args = ap.parse_args()
+    if args.data is None or args.model is None:
+        from _models import ensure_data, ensure_model
+
+        args.data, args.model = ensure_data(args.work), ensure_model(args.work)
     index = json.loads((args.data / "index.json").read_text())
     config = json.loads((args.model / "config.json").read_text())
     holdout = tuple(config["train"]["holdout_subjects"])

@@ -9,7 +9,8 @@ and online.
   p99, as deployed: TCN streaming (numpy and ONNX Runtime), LSTM stepped with its state,
   Transformer on its 250-sample window.
 
-    .venv/bin/python experiments/models.py --data DATA_DIR --tcn DIR --lstm DIR --transformer DIR
+    .venv/bin/python experiments/models.py [--data DATA_DIR --tcn DIR --lstm DIR --transformer DIR]
+    exotwin experiment models
 
 Writes docs/results/models.{json,md} and docs/figures/models.png.
 """
@@ -71,12 +72,21 @@ def latency(policy_path: str, ticks: int = 600) -> dict[str, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", required=True, type=Path)
+    ap.add_argument("--data", type=Path, default=None, help="dataset (default: the experiments' corpus)")
     for arch in ("tcn", "lstm", "transformer"):
-        ap.add_argument(f"--{arch}", required=True, type=Path)
+        ap.add_argument(f"--{arch}", type=Path, default=None, help=f"{arch} model folder (default: train one)")
+    ap.add_argument("--work", type=Path, default=Path("out/experiments"))
+    ap.add_argument("--minutes", type=float, default=10.0, help="training budget per default model")
     ap.add_argument("--subject", type=int, default=9)
     ap.add_argument("--duration", type=float, default=30.0)
     args = ap.parse_args()
+    if args.data is None or None in (args.tcn, args.lstm, args.transformer):
+        from _models import ensure_data, ensure_model
+
+        args.data = args.data or ensure_data(args.work)
+        for arch in ("tcn", "lstm", "transformer"):
+            if getattr(args, arch) is None:
+                setattr(args, arch, ensure_model(args.work, arch, args.minutes))
     torch.set_num_threads(1)
     result: dict = {"subject": args.subject, "models": {}}
     with tempfile.TemporaryDirectory() as tmp:
