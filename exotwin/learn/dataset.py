@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -192,7 +193,8 @@ def build_dataset(
                 entries[e["file"]] = e
                 bar.update(1)
         else:
-            with ProcessPoolExecutor(max_workers=jobs) as pool:
+            # spawn, not fork: a parent that already ran torch (OpenMP threads) deadlocks forked children
+            with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
                 for e in pool.map(_run_job, todo):
                     entries[e["file"]] = e
                     bar.update(1)
