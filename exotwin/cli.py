@@ -276,6 +276,38 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_regress(args: argparse.Namespace) -> int:
+    from exotwin import regress
+
+    folder = (
+        Path(args.baseline)
+        if args.baseline
+        else (Path(args.model) if Path(args.model).is_dir() else Path(args.model).parent)
+    )
+    t0 = time.perf_counter()
+    profiles = regress.profile_policy(args.model, _safety(args), gain=args.gain, closed_loop=not args.open_loop_only)
+    if args.update:
+        path = regress.save_baseline(profiles, folder, args.model)
+        print(f"baseline of {len(profiles)} profiles written to {path} ({time.perf_counter() - t0:.0f} s)")
+        return 0
+    base = regress.load_baseline(folder)
+    results = []
+    print(f"{'case':22s} {'peak N·m':>9s} {'baseline':>9s} {'zero crossings, %':>20s}  result")
+    for p in profiles:
+        b = base.get(p.key)
+        problems = ["no baseline for this case (run --update)"] if b is None else regress.compare(p, b)
+        results.append((p, b, problems))
+        zc = ",".join(f"{100 * z:.0f}" for z in p.zero_crossings) or "-"
+        print(f"{p.key:22s} {p.peak_nm:9.3f} {b.peak_nm if b else float('nan'):9.3f} {zc:>20s}  "
+              f"{'PASS' if not problems else 'FAIL: ' + '; '.join(problems)}")  # fmt: skip
+    fig = regress.figure(results, folder / "regress.png")
+    failed = sum(1 for _, _, pr in results if pr)
+    print(
+        f"{len(results) - failed}/{len(results)} unchanged within tolerance; figure {fig} ({time.perf_counter() - t0:.0f} s)"
+    )
+    return 1 if failed else 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from exotwin.demo import run_demo
 
@@ -553,6 +585,16 @@ def _parser() -> argparse.ArgumentParser:
     exp.add_argument("name", choices=sorted(EXPERIMENTS), help="which experiment")
     exp.add_argument("args", nargs=argparse.REMAINDER, help="passed to the experiment script (e.g. --model DIR)")
     exp.set_defaults(func=_cmd_experiment)
+
+    rg = sub.add_parser(
+        "regress", help="has the assistance changed? the controller on standard gait cycles vs a baseline"
+    )
+    rg.add_argument("model", help="MODEL folder, streaming .onnx or zero")
+    rg.add_argument("--baseline", default=None, help="folder of regress_baseline.json (default: the model folder)")
+    rg.add_argument("--update", action="store_true", help="accept the current behaviour as the baseline")
+    rg.add_argument("--open-loop-only", action="store_true", help="skip the closed-loop runs in the twin")
+    _safety_options(rg)
+    rg.set_defaults(func=_cmd_regress)
 
     demo = sub.add_parser("demo", help="the end-to-end demo on built-in defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")

@@ -10,6 +10,8 @@ session (with the motors free to move).
 from __future__ import annotations
 
 import math
+import os
+from typing import Any
 
 import numpy as np
 
@@ -17,7 +19,7 @@ from exotwin.backends.base import Backend
 from exotwin.errors import BackendClosedError, ContractError, ExotwinError
 from exotwin.types import IMU_NAMES, MOTOR_NAMES, Observation, TorqueCommand
 
-__all__ = ["check_backend", "check_observation"]
+__all__ = ["assert_assistance_unchanged", "check_backend", "check_observation", "regression_suite"]
 
 G0 = 9.80665
 _ACCEL_MAX_M_S2 = 16 * G0 * math.sqrt(3) * 1.05  # MPU-9250 full scale on all three axes
@@ -136,3 +138,50 @@ def check_backend(backend: Backend, ticks: int = 20, seed: int = 0, probe_torque
         pass
     else:
         raise ContractError("read() after close() did not raise BackendClosedError")
+
+
+def regression_suite() -> dict[str, Any]:
+    """The standard simulated gait cycles (`exotwin.regress.CASES`) as MCAP paths, by case."""
+    from exotwin.regress import suite_paths
+
+    return dict(suite_paths())
+
+
+def assert_assistance_unchanged(
+    model: Any,
+    baseline_dir: str | os.PathLike[str],
+    closed_loop: bool = False,
+    tolerances: Any = None,
+    update: bool = False,
+    **controller: Any,
+) -> None:
+    """The `exotwin regress` check inside a user's own test suite.
+
+    Args:
+        model: a model folder, streaming .onnx, "zero", or a Policy object.
+        baseline_dir: where regress_baseline.json lives (written when `update` or missing).
+        closed_loop: also run each case in the twin (slower).
+        tolerances: an `exotwin.regress.Tolerances`.
+        update: record the current behaviour as the baseline instead of checking.
+        controller: `safety=` and `gain=` for the controller.
+
+    Raises:
+        AssertionError: listing every case that moved beyond tolerance.
+    """
+    from pathlib import Path
+
+    from exotwin import regress
+
+    folder = Path(baseline_dir)
+    profiles = regress.profile_policy(model, controller.get("safety"), controller.get("gain", 1.0), closed_loop)
+    if update or not (folder / "regress_baseline.json").is_file():
+        regress.save_baseline(profiles, folder, str(model))
+        return
+    base = regress.load_baseline(folder)
+    failures = []
+    for p in profiles:
+        b = base.get(p.key)
+        problems = ["no baseline"] if b is None else regress.compare(p, b, tolerances)
+        failures += [f"{p.key}: {x}" for x in problems]
+    if failures:
+        raise AssertionError("assistance changed:\n  " + "\n  ".join(failures))

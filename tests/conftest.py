@@ -5,6 +5,10 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# caches (compiled C kernel, the regression suite) inside the checkout, not the user's home
+os.environ.setdefault(
+    "EXOTWIN_CACHE", os.path.join(os.path.dirname(os.path.dirname(__file__)), ".pytest_cache", "exotwin")
+)
 
 import numpy as np
 import pytest

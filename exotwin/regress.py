@@ -1,0 +1,250 @@
+"""Regression checks of a controller against simulated gait cycles: `exotwin regress`.
+
+Before powering the motors after retraining a model or editing the controller, a lab wants to
+know whether the assistance it will give has changed. The standard suite: level walking at 0.6,
+1.0 and 1.4 m/s, a 5-degree incline, stairs up, and a stop (1.0 m/s, then standing), each 12 s,
+generated reproducibly by the twin (seeded; cached as MCAP under ~/.cache/exotwin or
+$EXOTWIN_CACHE). Each case runs open loop (the recorded observations replayed through the
+controller) and closed loop (the controller driving the twin).
+
+A profile per case and loop: the command against gait phase (50 bins, both legs pooled, each
+against its own phase), its peak (99th percentile of |command|), the phases where the mean
+profile crosses zero, the safety faults, and for the stop the time from the legs stopping to
+zero torque. `compare` checks a profile against a baseline with stated tolerances
+(`Tolerances`); `exotwin regress MODEL` prints a pass/fail table and writes a figure of what
+moved, `--update` accepts the new behaviour as the baseline.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exotwin import __version__
+from exotwin.analysis import phase_binned
+from exotwin.errors import ConfigError
+
+__all__ = ["CASES", "Profile", "Tolerances", "compare", "profile_policy", "suite_paths"]
+
+CASES: dict[str, tuple[str, str]] = {
+    "level-0.6": ("level", "0:0.6"),
+    "level-1.0": ("level", "0:1.0"),
+    "level-1.4": ("level", "0:1.4"),
+    "incline-5": ("incline:5", "0:1.0"),
+    "stairs-up": ("stairs-up", "0:0.8"),
+    "stop": ("level", "0:1.0,6:0"),
+}
+DURATION_S = 12.0
+SKIP_S = 4.0  # controller warm-up and soft start
+BINS = 50
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """What counts as "unchanged".
+
+    Attributes:
+        profile_rel: RMS difference of the phase profile, relative to the baseline's peak.
+        profile_abs_nm: ... or at most this many N·m, whichever is larger.
+        peak_rel: relative change of the peak command.
+        zero_crossing_phase: shift of each zero crossing, fraction of the cycle.
+        stop_decay_s: the assistance must be gone this soon after the legs stop.
+    """
+
+    profile_rel: float = 0.10
+    profile_abs_nm: float = 0.02
+    peak_rel: float = 0.10
+    zero_crossing_phase: float = 0.03
+    stop_decay_s: float = 0.35
+
+
+@dataclass
+class Profile:
+    """One case's behaviour (JSON-serialisable)."""
+
+    case: str
+    loop: str
+    phase_mean_nm: list[float]
+    peak_nm: float
+    zero_crossings: list[float]
+    faults: list[str] = field(default_factory=list)
+    stop_decay_s: float | None = None
+
+    @property
+    def key(self) -> str:
+        return f"{self.case}/{self.loop}"
+
+
+def _cache_dir() -> Path:
+    root = Path(os.environ.get("EXOTWIN_CACHE", Path.home() / ".cache" / "exotwin"))
+    digest = hashlib.sha256(json.dumps([CASES, DURATION_S, __version__]).encode()).hexdigest()[:10]
+    return root / f"regress_suite_{digest}"
+
+
+def suite_paths() -> dict[str, Path]:
+    """The suite's recordings (simulated on first use, then cached), by case name."""
+    from exotwin.gait import SpeedSchedule, Terrain
+    from exotwin.sim import TwinConfig
+    from exotwin.simulate import simulate
+
+    d = _cache_dir()
+    d.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for name, (terrain, schedule) in CASES.items():
+        p = d / f"{name}.mcap"
+        if not p.is_file():
+            cfg = TwinConfig(
+                terrain=Terrain.parse(terrain), schedule=SpeedSchedule.parse(schedule), duration_s=DURATION_S, seed=0
+            )
+            tmp = p.with_suffix(".tmp.mcap")
+            simulate(cfg, tmp, progress=False)
+            tmp.replace(p)
+        out[name] = p
+    return out
+
+
+def _zero_crossings(mean: np.ndarray) -> list[float]:
+    m = np.asarray(mean)
+    ok = np.isfinite(m)
+    c = (np.arange(BINS) + 0.5) / BINS
+    out = []
+    for i in range(BINS - 1):
+        if ok[i] and ok[i + 1] and np.sign(m[i]) != np.sign(m[i + 1]) and m[i] != 0:
+            out.append(float(c[i] + (c[i + 1] - c[i]) * m[i] / (m[i] - m[i + 1])))
+    return out
+
+
+def _profile(case: str, loop: str, t: np.ndarray, phase: np.ndarray, cmd: np.ndarray, hip_v: np.ndarray,
+             faults: list[str]) -> Profile:  # fmt: skip
+    keep = t >= t[0] + SKIP_S
+    if case == "stop":
+        keep &= t < 6.0  # the walking part of the stop case
+    ph = np.concatenate([phase[keep, 0], phase[keep, 1]])
+    v = np.concatenate([cmd[keep, 0], cmd[keep, 1]])
+    _, mean, _ = phase_binned(ph, v, BINS)
+    prof = Profile(
+        case, loop, [float(x) for x in mean], float(np.percentile(np.abs(cmd[keep]), 99)), _zero_crossings(mean), faults
+    )
+    if case == "stop":
+        moving = np.abs(hip_v).max(axis=1) > 0.3
+        still = float(t[np.flatnonzero(moving)[-1] + 1]) if moving.any() else math.nan
+        nz = np.flatnonzero(np.abs(cmd).max(axis=1) > 1e-9)
+        if len(nz) == 0:
+            zero_at = still  # never assisted
+        else:
+            zero_at = float(t[nz[-1] + 1]) if nz[-1] + 1 < len(t) else math.inf
+        prof.stop_decay_s = max(0.0, zero_at - still)
+    return prof
+
+
+def profile_policy(model: Any, safety: Any = None, gain: float = 1.0, closed_loop: bool = True) -> list[Profile]:
+    """Run the suite through a controller with `model` (folder, .onnx, "zero", or a Policy object)."""
+    from exotwin.backends.replay import ReplayBackend
+    from exotwin.closed_loop import run_condition
+    from exotwin.control import AssistController, load_policy, run_loop
+    from exotwin.gait import SpeedSchedule, Terrain
+    from exotwin.io import read_recording
+    from exotwin.sim import TwinConfig
+
+    def policy() -> Any:
+        return load_policy(model) if isinstance(model, (str, os.PathLike)) else model
+
+    profiles = []
+    for case, path in suite_paths().items():
+        rec = read_recording(path)
+        backend = ReplayBackend(path)
+        ctl = AssistController(policy(), safety, rate_hz=1.0 / backend.control_period_s, gain=gain)
+        report = run_loop(backend, ctl, duration_s=(len(rec) - 1) / rec.rate_hz)
+        cmd = backend.commands_array
+        n = len(cmd)
+        assert rec.phase is not None and rec.motor_velocity_rad_s is not None
+        profiles.append(_profile(case, "open", rec.time_s[:n], rec.phase[:n], cmd, rec.motor_velocity_rad_s[:n],
+                                 [f["code"] for f in report.faults]))  # fmt: skip
+        if closed_loop:
+            terrain, schedule = CASES[case]
+            cfg = TwinConfig(
+                terrain=Terrain.parse(terrain), schedule=SpeedSchedule.parse(schedule), duration_s=DURATION_S, seed=0
+            )
+            run = run_condition(cfg, "assist", policy(), safety, skip_s=0.0, gain=gain)
+            tr = run.trace
+            profiles.append(_profile(case, "closed", tr.time_s, tr.phase, run.command_nm, tr.motor_velocity_rad_s,
+                                     [f["code"] for f in run.faults]))  # fmt: skip
+    return profiles
+
+
+def compare(new: Profile, base: Profile, tol: Tolerances | None = None) -> list[str]:
+    """What moved beyond tolerance (empty: unchanged)."""
+    tol = tol or Tolerances()
+    problems = []
+    a, b = np.asarray(new.phase_mean_nm), np.asarray(base.phase_mean_nm)
+    ok = np.isfinite(a) & np.isfinite(b)
+    rms = float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2))) if ok.any() else math.inf
+    allowed = max(tol.profile_rel * base.peak_nm, tol.profile_abs_nm)
+    if rms > allowed:
+        problems.append(f"profile moved {rms:.3f} N·m RMS (allowed {allowed:.3f})")
+    if base.peak_nm > tol.profile_abs_nm and abs(new.peak_nm - base.peak_nm) > tol.peak_rel * base.peak_nm:
+        problems.append(f"peak {base.peak_nm:.3f} -> {new.peak_nm:.3f} N·m")
+    if len(new.zero_crossings) != len(base.zero_crossings):
+        problems.append(f"{len(base.zero_crossings)} -> {len(new.zero_crossings)} zero crossings per cycle")
+    else:
+        for x, y in zip(new.zero_crossings, base.zero_crossings, strict=True):
+            if abs(x - y) > tol.zero_crossing_phase:
+                problems.append(f"zero crossing at {100 * y:.0f} % moved to {100 * x:.0f} %")
+    if sorted(new.faults) != sorted(base.faults):
+        problems.append(f"safety events {base.faults} -> {new.faults}")
+    if new.stop_decay_s is not None and new.stop_decay_s > tol.stop_decay_s:
+        problems.append(f"assistance lasted {new.stop_decay_s:.2f} s after the stop (allowed {tol.stop_decay_s:g} s)")
+    return problems
+
+
+def save_baseline(profiles: list[Profile], folder: Path, model: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "regress_baseline.json"
+    path.write_text(json.dumps({"exotwin_version": __version__, "model": str(model),
+                                "profiles": [asdict(p) for p in profiles]}, indent=1))  # fmt: skip
+    return path
+
+
+def load_baseline(folder: Path) -> dict[str, Profile]:
+    path = folder / "regress_baseline.json"
+    if not path.is_file():
+        raise ConfigError(f"no baseline in {folder}: run `exotwin regress MODEL --update` once to record one")
+    data = json.loads(path.read_text())
+    return {p.key: p for p in (Profile(**d) for d in data["profiles"])}
+
+
+def figure(results: list[tuple[Profile, Profile | None, list[str]]], path: Path) -> Path:
+    """Baseline vs new profile for every case (failing ones titled in red)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(results)
+    cols = 4
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 2.6 * rows), squeeze=False)
+    x = 100 * (np.arange(BINS) + 0.5) / BINS
+    for ax, (new, base, problems) in zip(axes.flat, results, strict=False):
+        if base is not None:
+            ax.plot(x, base.phase_mean_nm, color="0.5", lw=2, label="baseline")
+        ax.plot(x, new.phase_mean_nm, color="C3" if problems else "C0", lw=1.2, label="now")
+        ax.axhline(0, color="0.8", lw=0.8)
+        ax.set_title(new.key, color="C3" if problems else "k", fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].set_ylabel("command, N·m")
+    fig.supxlabel("gait phase, %", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
