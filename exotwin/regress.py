@@ -136,10 +136,8 @@ def _profile(case: str, loop: str, t: np.ndarray, phase: np.ndarray, cmd: np.nda
         moving = np.abs(hip_v).max(axis=1) > 0.3
         still = float(t[np.flatnonzero(moving)[-1] + 1]) if moving.any() else math.nan
         nz = np.flatnonzero(np.abs(cmd).max(axis=1) > 1e-9)
-        if len(nz) == 0:
-            zero_at = still  # never assisted
-        else:
-            zero_at = float(t[nz[-1] + 1]) if nz[-1] + 1 < len(t) else math.inf
+        last = int(nz[-1]) if len(nz) else -1  # -1: never assisted
+        zero_at = still if last < 0 else (float(t[last + 1]) if last + 1 < len(t) else math.inf)
         prof.stop_decay_s = max(0.0, zero_at - still)
     return prof
 

@@ -30,7 +30,7 @@ def test_unchanged_passes_and_changes_are_caught(exotwin_regression, tmp_path) -
     exotwin_regression(law(), tmp_path)  # same behaviour: passes
     with pytest.raises(AssertionError, match="peak"):
         exotwin_regression(law(scale=1.3), tmp_path)
-    with pytest.raises(AssertionError, match="zero crossing|profile moved"):
+    with pytest.raises(AssertionError, match=r"zero crossing|profile moved"):
         exotwin_regression(law(shift=0.1), tmp_path)
 
 
