@@ -44,7 +44,7 @@ PALETTE = [
     (140, 86, 75),
     (227, 119, 194),
 ]
-KIND_STYLE = {"label": 1.0, "prediction": 0.75, "command": 0.5}  # brightness per torque kind
+KIND_STYLE = {"label": (1.0, 0.0), "prediction": (0.5, 0.0), "command": (0.45, 0.55)}  # (scale, white mix) per kind
 CHART_W, CHART_H = 100.0, 40.0  # chart units: x = phase %, y = +-CHART_H at +-the torque range
 
 
@@ -107,7 +107,8 @@ def _log_phase_chart(
         base = np.array(PALETTE[i % len(PALETTE)], dtype=float)
         for kind, (c, mean, std) in per.items():
             ok = np.isfinite(mean)
-            colour = tuple(int(v) for v in base * KIND_STYLE[kind] + 255 * (1 - KIND_STYLE[kind]) * 0.3)
+            k, white = KIND_STYLE[kind]
+            colour = tuple(int(v) for v in base * k + 255 * white)
             pts = np.stack([c[ok], y(mean[ok])], axis=1)
             band = [np.stack([c[ok], y(mean[ok] + std[ok])], axis=1), np.stack([c[ok], y(mean[ok] - std[ok])], axis=1)]
             path = f"phase/{_entity(run)}/{kind}"
