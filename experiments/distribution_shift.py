@@ -80,24 +80,26 @@ def main() -> None:
     result: dict = {"baseline": str(args.model), "holdout_subjects": list(holdout), "gains": list(GAINS)}
     result["baseline_online"] = online(args.model, args.subject, args.duration)
     print(f"baseline online: {result['baseline_online']} ({time.perf_counter() - t0:.0f} s)", flush=True)
-    # the assisted dataset sits inside the training data folder so that training reads both
-    assisted = args.data / "assisted"
-    tasks = ("walk-0.6", "walk-1.0", "walk-1.4", "incline-5", "stairs-up", "speed-changes")
-    build_dataset(assisted, subjects=max(train_ids), minutes=float(index["spec"]["minutes"]), tasks=tasks,
-                  seed=int(index["spec"]["seed"]) + 1, jobs=2, progress=False, controller=str(args.model),
-                  gain_range=(0.0, max(GAINS)), subject_ids=train_ids)  # fmt: skip
-    print(f"assisted dataset built ({time.perf_counter() - t0:.0f} s)", flush=True)
     tuned = args.work / "tcn_tuned"
-    train(args.data, tuned, TrainConfig(epochs=100, max_minutes=args.minutes, init_from=str(args.model), lr=5e-5,
-                                        holdout_subjects=holdout), progress=False)  # fmt: skip
+    if not (tuned / "model.pt").is_file():
+        # the assisted dataset sits inside the training data folder so that training reads both
+        assisted = args.data / "assisted"
+        tasks = ("walk-0.6", "walk-1.0", "walk-1.4", "incline-5", "stairs-up", "speed-changes")
+        build_dataset(assisted, subjects=max(train_ids), minutes=float(index["spec"]["minutes"]), tasks=tasks,
+                      seed=int(index["spec"]["seed"]) + 1, jobs=2, progress=False, controller=str(args.model),
+                      gain_range=(0.0, max(GAINS)), subject_ids=train_ids)  # fmt: skip
+        print(f"assisted dataset built ({time.perf_counter() - t0:.0f} s)", flush=True)
+        train(args.data, tuned, TrainConfig(epochs=100, max_minutes=args.minutes, init_from=str(args.model), lr=5e-5,
+                                            holdout_subjects=holdout), progress=False)  # fmt: skip
     result["tuned"] = str(tuned)
     result["tuned_online"] = online(tuned, args.subject, args.duration)
     # offline on zero-torque hold-out data only (a dataset view without the assisted folder)
-    zero_only = args.work / "zero_only"
+    zero_only = args.work / "zero_only" / "recordings"
     zero_only.mkdir(parents=True, exist_ok=True)
-    link = zero_only / "recordings"
-    if not link.exists():
-        link.symlink_to((args.data / "recordings").resolve())
+    for f in sorted((args.data / "recordings").glob("*.mcap")):  # file links: rglob does not enter linked folders
+        if not (zero_only / f.name).exists():
+            (zero_only / f.name).symlink_to(f.resolve())
+    zero_only = zero_only.parent
     result["baseline_offline"] = evaluate(args.model, zero_only)["overall"]
     result["tuned_offline"] = evaluate(tuned, zero_only)["overall"]
     print(json.dumps({k: v for k, v in result.items() if "online" in k or "offline" in k}, indent=1), flush=True)
