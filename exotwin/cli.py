@@ -418,13 +418,27 @@ def _run_controller(args: argparse.Namespace, backend: Any, record: Path | None,
         "backend": type(backend).__name__,
     }
     show = not getattr(args, "quiet", True) and sys.stderr.isatty()
+    hooks: list[Any] = [_status_printer(controller, 1.0 / rate)] if show else []
+    live = None
+    if getattr(args, "rerun", False) or getattr(args, "rerun_save", None):
+        from exotwin.viz.rerun_view import LiveView
+
+        live = LiveView(save=args.rerun_save)
+        hooks.append(lambda i, obs, cmd: live(controller, obs, cmd))
+
+    def on_tick(i: int, obs: Any, cmd: Any) -> None:
+        for h in hooks:
+            h(i, obs, cmd)
+
     recorder = Recorder(record, meta) if record is not None else None
     try:
         report = run_loop(backend, controller, rate, args.duration, recorder, seed=args.seed,
-                          on_tick=_status_printer(controller, 1.0 / rate) if show else None)  # fmt: skip
+                          on_tick=on_tick if hooks else None)  # fmt: skip
     finally:
         if recorder is not None:
             recorder.close()
+        if live is not None:
+            live.close()
     if show:
         print(file=sys.stderr)
     return report
@@ -489,6 +503,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--motor-ids", default="1,2", help="CAN only: ids of the left and right motors")
     run.add_argument("--interface", default="socketcan", help="CAN only: python-can interface (default socketcan)")
     run.add_argument("--quiet", action="store_true", help="no live status line")
+    run.add_argument("--rerun", action="store_true", help="stream hip angles, torques and gain to Rerun's web viewer")
+    run.add_argument("--rerun-save", default=None, help="stream the live view to OUT.rrd instead")
     run.set_defaults(func=_cmd_run)
 
     br = sub.add_parser("bridge-sim", help="serve the twin over the TCP bridge protocol (the microcontroller side)")

@@ -98,3 +98,11 @@ def test_the_view_renders_in_a_real_browser(recordings, tmp_path) -> None:
         near = np.all(np.abs(top - np.array(colour)) < 40, axis=2)
         assert near.sum() > 200, f"series colour {colour} not drawn ({near.sum()} px)"
     assert len(np.unique(top.reshape(-1, 3), axis=0)) > 50, "the chart region is nearly uniform: nothing drawn"
+
+
+def test_run_streams_a_live_view(tmp_path) -> None:
+    rrd = tmp_path / "live.rrd"
+    assert main(["run", "--model", "zero", "--duration", "1", "--quiet", "--rerun-save", str(rrd)]) == 0
+    text = _entities(rrd)
+    for entity in ("/live/hip_angle_deg/left", "/live/torque_nm/command_right", "/live/controller/gain"):
+        assert entity in text, entity
