@@ -1,5 +1,6 @@
 """Per-tick latency of the paper-sized TCN (~1.48M parameters) on one CPU thread: windowed
-torch, windowed onnxruntime, streaming numpy and streaming onnxruntime, in the same run.
+torch, windowed onnxruntime, streaming numpy, streaming torch and streaming onnxruntime, in the
+same run.
 
     .venv/bin/python benchmarks/inference.py [--ticks 300]
 
@@ -25,7 +26,7 @@ import onnxruntime as ort  # noqa: E402
 import torch  # noqa: E402
 
 from exotwin.learn.dataset import Normaliser  # noqa: E402
-from exotwin.learn.export import export_onnx, zero_states  # noqa: E402
+from exotwin.learn.export import StreamingStep, export_onnx, zero_states  # noqa: E402
 from exotwin.learn.models import TCN, count_parameters  # noqa: E402
 from exotwin.learn.streaming import StreamingTCN  # noqa: E402
 
@@ -79,6 +80,18 @@ def main() -> None:
             stream.step(x[t])
             times.append(time.perf_counter() - t0)
         results["streaming numpy"] = stats(times)
+        torch_step = StreamingStep(model, norm).eval()  # the same step ONNX exports, in torch eager
+        tstates = [torch.from_numpy(s) for s in zero_states(model)]
+        xt = torch.from_numpy(x)
+        times = []
+        with torch.inference_mode():
+            for t in range(250 + args.ticks):
+                t0 = time.perf_counter()
+                out = torch_step(xt[t : t + 1], *tstates)
+                if t >= 250:
+                    times.append(time.perf_counter() - t0)
+                tstates = list(out[1:])
+        results["streaming torch"] = stats(times)
         names = [i.name for i in step.get_inputs()]
         states = zero_states(model)
         times = []
