@@ -169,6 +169,8 @@ class GaitPlanner:
         schedule: treadmill speed over time.
         duration_s: length of the run (the plan is defined on [0, duration_s + 1]).
         seed: seeds the stride-to-stride variation.
+        carried_mass_kg: what the person carries besides their body (the exoskeleton: its
+            weight goes through the feet too), kg.
     """
 
     def __init__(
@@ -179,12 +181,16 @@ class GaitPlanner:
         schedule: SpeedSchedule | None = None,
         duration_s: float = 10.0,
         seed: int = 0,
+        carried_mass_kg: float = 0.0,
     ) -> None:
         if task not in TASKS:
             raise ConfigError(f"unknown task {task!r}: choose one of {', '.join(TASKS)}")
         if not duration_s > 0:
             raise ConfigError(f"duration must be positive, got {duration_s} s")
         self.subject = subject
+        if not carried_mass_kg >= 0:
+            raise ConfigError(f"carried mass must be >= 0 kg, got {carried_mass_kg}")
+        self.carried_mass_kg = float(carried_mass_kg)
         self.task = task
         self.terrain = terrain or Terrain()
         self.schedule = schedule or SpeedSchedule.constant(1.0)
@@ -296,7 +302,7 @@ class GaitPlanner:
         n = t.shape[0]
         q = np.zeros((n, len(PLAN_JOINTS)))
         grf = np.zeros((n, 2, 2))
-        weight_n = self.subject.body_mass_kg * GRAVITY_M_S2
+        weight_n = (self.subject.body_mass_kg + self.carried_mass_kg) * GRAVITY_M_S2
         leg = self.subject.leg_length_m
         if self.task == "sit-to-stand":
             s, cyc = self._sit_to_stand(t)

@@ -200,10 +200,18 @@ class Twin:
     def __init__(self, config: TwinConfig | None = None) -> None:
         self.config = config or TwinConfig()
         cfg = self.config
-        self.planner = GaitPlanner(cfg.subject, cfg.task, cfg.terrain, cfg.schedule, cfg.duration_s, cfg.seed)
         self.mjcf_model = build_scene(cfg.subject, cfg.terrain, cfg.exo, cfg.coupling)
         self.model = compile_scene(self.mjcf_model)
         m = self.model
+        # the device's weight goes to the ground through the person's feet (planned GRF)
+        self.exo_mass_kg = 0.0
+        if cfg.exo:
+            waist = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, _EXO + "waist")
+            if waist < 0:
+                raise ConfigError("the composed scene has no exoskeleton waist body")
+            self.exo_mass_kg = float(m.body_subtreemass[waist])
+        self.planner = GaitPlanner(cfg.subject, cfg.task, cfg.terrain, cfg.schedule, cfg.duration_s, cfg.seed,
+                                   carried_mass_kg=self.exo_mass_kg)  # fmt: skip
         m.opt.timestep = 1.0 / cfg.physics_hz
         self.data = mujoco.MjData(m)
         self._inv_data = mujoco.MjData(m)
