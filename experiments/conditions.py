@@ -187,6 +187,12 @@ def page(res: dict) -> str:
         "model, no co-contraction, no tendon elasticity, and the person does not adapt their gait to the device (the "
         "kinematics are identical in every condition by construction). Percent changes here are therefore not "
         "comparable with the paper's 11.8-17.7 % metabolic reductions.",
+        "",
+        "Zero torque against No exo: the device's 6.8 kg reaches the ground through the person's feet (the planned "
+        "ground reaction force includes it) and its links load the thighs through the cuffs, but the person's gait is the "
+        "same with and without it, so the twin sees almost no cost of wearing the device; a person who adapts their gait "
+        "to a 6.8 kg device would. Assist on against Zero torque is the clean comparison: the runs differ only in the "
+        "commanded torque.",
     ]
     return "\n".join(lines) + "\n"
 
