@@ -243,13 +243,15 @@ def test_run_loop_zero_torque_on_exception_and_interrupt() -> None:
 def test_run_loop_overrun_fault_when_paced() -> None:
     import time
 
-    def slow(f: np.ndarray, n=[0]) -> tuple[float, float]:  # noqa: B006 - a counter
-        n[0] += 1
-        if n[0] == 40:
+    policy = CallablePolicy(lambda f: (1.0, 1.0))
+
+    def slow(f: np.ndarray) -> tuple[float, float]:
+        if policy.ticks == 40:  # one tick takes 50 ms: the next starts ~40 ms late
             time.sleep(0.05)
         return (1.0, 1.0)
 
-    ctl = AssistController(CallablePolicy(slow), FAST)
+    policy.fn = slow
+    ctl = AssistController(policy, FAST)
     report = run_loop(_sim(), ctl, duration_s=0.6, realtime=True)
     assert [f["code"] for f in report.faults] == ["overrun"]
     assert report.overruns >= 1 and report.late_ms_max > 20

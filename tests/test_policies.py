@@ -145,7 +145,6 @@ def test_cli_run_bad_input(tmp_path, capsys, args, needle) -> None:
 
 def test_live_status_line_names_the_fault() -> None:
     import io
-    import sys
     from contextlib import redirect_stderr
 
     from exotwin.cli import _status_printer
@@ -161,4 +160,3 @@ def test_live_status_line_names_the_fault() -> None:
         ctl(walking(0.0))
         printer(0, walking(0.0), TorqueCommand.zero())
     assert "FAULT user_stop" in buf.getvalue() and "ticks/s" in buf.getvalue()
-    assert sys.stderr is not buf

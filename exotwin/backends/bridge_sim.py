@@ -23,7 +23,7 @@ import math
 import socket
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 from exotwin.backends.bridge_protocol import (
     COMMAND_ENABLE,
@@ -51,7 +51,6 @@ class Injection:
     motor_error: tuple[int, int] = (0, 0)
     freeze_imu: bool = False
     temperature_c: tuple[float, float] = (35.0, 35.0)
-    extra: dict[str, float] = field(default_factory=dict)
 
 
 class BridgeSim:
