@@ -45,6 +45,7 @@ def test_view_writes_an_rrd_with_the_expected_entities(recordings, tmp_path, cap
         "/phase/walk_0_6/label/mean",
         "/phase/walk_1_4/label/band",
         "/signals/walk_0_6/hip_angle_deg/left",
+        "/signals/walk_0_6/hip_velocity_rad_s/right",
         "/signals/walk_1_4/torque_nm/label_right",
         "/imu/walk_1_4/torso/gyro_z",
         "/body/thigh_left",

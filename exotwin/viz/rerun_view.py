@@ -202,6 +202,7 @@ def blueprint(runs: Sequence[str], has_body: bool) -> rrb.Blueprint:
         signals.append(
             rrb.Vertical(
                 rrb.TimeSeriesView(origin=f"/signals/{e}/hip_angle_deg", name=f"{r}: hip angle, deg"),
+                rrb.TimeSeriesView(origin=f"/signals/{e}/hip_velocity_rad_s", name=f"{r}: hip velocity, rad/s"),
                 rrb.TimeSeriesView(origin=f"/signals/{e}/torque_nm", name=f"{r}: torque, N·m"),
                 name=r,
             )
