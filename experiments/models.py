@@ -155,7 +155,17 @@ def main() -> None:
             f"{r['online']['level']['r2']:.3f} | {r['online']['incline:5']['r2']:.3f} | "
             f"{r['latency']['median_ms']:.2f} | {r['latency']['p99_ms']:.2f} |"
         )
-    lines += ["", "![models](../figures/models.png)", ""]
+    budgets = {n: json.loads((Path(paths[n]) / "curve.csv").parent.joinpath("config.json").read_text()).get("train", {}).get("max_minutes")
+               for n in ("tcn", "lstm", "transformer")}  # fmt: skip
+    lines += [
+        "",
+        "Training budgets (minutes, 2 threads, same data and hold-out): "
+        + ", ".join(f"{n} {b:g}" if b else f"{n} ?" for n, b in budgets.items())
+        + ". The LSTM's epochs are ~4x longer on CPU, so within its budget it sees the least data.",
+        "",
+        "![models](../figures/models.png)",
+        "",
+    ]
     (ROOT / "docs/results/models.md").write_text("\n".join(lines))
     print("wrote docs/results/models.{json,md}, docs/figures/models.png")
 
