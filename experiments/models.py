@@ -155,7 +155,7 @@ def main() -> None:
             f"{r['online']['level']['r2']:.3f} | {r['online']['incline:5']['r2']:.3f} | "
             f"{r['latency']['median_ms']:.2f} | {r['latency']['p99_ms']:.2f} |"
         )
-    budgets = {n: json.loads((Path(paths[n]) / "curve.csv").parent.joinpath("config.json").read_text()).get("train", {}).get("max_minutes")
+    budgets = {n: json.loads((Path(paths[n]) / "config.json").read_text()).get("train", {}).get("max_minutes")
                for n in ("tcn", "lstm", "transformer")}  # fmt: skip
     lines += [
         "",
