@@ -606,7 +606,11 @@ def _parser() -> argparse.ArgumentParser:
         "regress", help="has the assistance changed? the controller on standard gait cycles vs a baseline"
     )
     rg.add_argument("model", help="MODEL folder, streaming .onnx or zero")
-    rg.add_argument("--baseline", default=None, help="folder of regress_baseline.json (default: the model folder)")
+    rg.add_argument(
+        "--baseline",
+        default=None,
+        help="folder of regress_baseline.json (default: the model folder, or the .onnx file's)",
+    )
     rg.add_argument("--update", action="store_true", help="accept the current behaviour as the baseline")
     rg.add_argument("--open-loop-only", action="store_true", help="skip the closed-loop runs in the twin")
     _safety_options(rg)

@@ -49,6 +49,7 @@ def test_user_guide_runs_end_to_end(tmp_path: Path) -> None:
     (tmp_path / "docs" / "examples").symlink_to(ROOT / "docs" / "examples")
     bindir = Path(sys.executable).parent
     env = {**os.environ, "PATH": f"{bindir}{os.pathsep}{os.environ['PATH']}"}
+    script = "trap 'kill $(jobs -p) 2>/dev/null || true' EXIT\n" + script  # no server outlives a failure
     proc = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=600)  # fmt: skip
     assert proc.returncode == 0, f"the user guide failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
