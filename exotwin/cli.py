@@ -207,9 +207,15 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     o = result["overall"]
     print(f"{result['arch']} on hold-out subjects {result['holdout_subjects']}: R² {o['r2']:.3f}, RMSE {o['rmse_nm']:.3f} N·m, "
           f"nRMSE {o['nrmse']:.3f} ({o['n']} targets)")  # fmt: skip
-    for group in ("per_subject", "per_task"):
+    for group in ("per_subject", "per_task", "per_speed"):
         for name, m in result[group].items():
-            print(f"  {group[4:]:8s} {name:16s} R² {m['r2']:.3f}  RMSE {m['rmse_nm']:.3f} N·m")
+            label = f"{name} m/s" if group == "per_speed" else name
+            print(f"  {group[4:]:8s} {label:16s} R² {m['r2']:.3f}  RMSE {m['rmse_nm']:.3f} N·m")
+    if "latency" in result:
+        lat = result["latency"]
+        print(
+            f"  latency  {lat['median_ms']:.3f} ms median, {lat['p99_ms']:.3f} ms p99 per tick (as the controller runs it, 1 thread)"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))
     return 0

@@ -46,6 +46,9 @@ def test_tiny_training_beats_the_mean_and_is_deterministic(dataset, tmp_path):
     assert a["best_val_mse"] == b["best_val_mse"]
     result = evaluate(tmp_path / "a", dataset)
     assert result["overall"]["r2"] > 0.6, "a trained model must clearly beat predicting the mean (R² = 0)"
+    assert set(result["per_speed"]) == {"1.0", "1.4"}  # the two walking speeds of this dataset
+    assert sum(m["n"] for m in result["per_speed"].values()) == result["overall"]["n"]
+    assert 0 < result["latency"]["median_ms"] <= result["latency"]["p99_ms"]
     for f in ("model.pt", "config.json", "normaliser.json", "curve.csv", "checkpoint.pt"):
         assert (tmp_path / "a" / f).is_file()
 

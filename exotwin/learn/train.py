@@ -231,16 +231,10 @@ def predict_dense(model: torch.nn.Module, seq: Sequence, norm: Normaliser, arch:
     return out
 
 
-def metrics(model: torch.nn.Module, seqs: list[Sequence], norm: Normaliser, arch: str) -> dict[str, float]:
-    """Pooled R², RMSE (N·m), nRMSE (RMSE / std of the targets) and MSE over sequences."""
-    model.eval()
-    preds, targets = [], []
-    for s in seqs:
-        p = predict_dense(model, s, norm, arch)
-        ok = s.valid & np.all(np.isfinite(p), axis=1)
-        preds.append(p[ok])
-        targets.append(s.targets[ok])
-    p, y = np.concatenate(preds).astype(float), np.concatenate(targets).astype(float)
+def _pooled(pairs: list[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating]]]) -> dict[str, float]:
+    """R², RMSE, nRMSE, MSE and n of (prediction, target) pairs pooled together."""
+    p = np.concatenate([a for a, _ in pairs]).astype(float)
+    y = np.concatenate([b for _, b in pairs]).astype(float)
     mse = float(np.mean((p - y) ** 2))
     var = float(np.var(y))
     return {
@@ -252,20 +246,71 @@ def metrics(model: torch.nn.Module, seqs: list[Sequence], norm: Normaliser, arch
     }
 
 
-def evaluate(model_dir: str | os.PathLike[str], data_dir: str | os.PathLike[str]) -> dict[str, Any]:
-    """Metrics on the model's hold-out subjects in `data_dir`: pooled, per subject and per task."""
+def _scored(model: torch.nn.Module, s: Sequence, norm: Normaliser, arch: str) -> tuple[Any, Any, Any]:
+    p = predict_dense(model, s, norm, arch)
+    ok = s.valid & np.all(np.isfinite(p), axis=1)
+    return p[ok], s.targets[ok], s.speed_m_s[ok]
+
+
+def metrics(model: torch.nn.Module, seqs: list[Sequence], norm: Normaliser, arch: str) -> dict[str, float]:
+    """Pooled R², RMSE (N·m), nRMSE (RMSE / std of the targets) and MSE over sequences."""
+    model.eval()
+    return _pooled([_scored(model, s, norm, arch)[:2] for s in seqs])
+
+
+def policy_latency_ms(
+    model_dir: str | os.PathLike[str], features: npt.NDArray[np.floating], ticks: int = 300
+) -> dict[str, float]:
+    """Per-tick latency of the model as the controller runs it (`load_policy`), one thread, ms."""
+    import gc
+    import time
+
+    from exotwin.control.policy import load_policy
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        policy = load_policy(model_dir)
+        times = []
+        gc.disable()
+        for i in range(min(ticks + 250, len(features))):
+            t0 = time.perf_counter()
+            policy.step(features[i])
+            times.append(time.perf_counter() - t0)
+    finally:
+        gc.enable()
+        torch.set_num_threads(threads)
+    ms = np.asarray(times[250:] or times) * 1e3
+    return {"median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99)), "ticks": len(ms)}
+
+
+def evaluate(
+    model_dir: str | os.PathLike[str], data_dir: str | os.PathLike[str], latency: bool = True
+) -> dict[str, Any]:
+    """Metrics on the model's hold-out subjects in `data_dir`: pooled, per subject, per task and
+    per speed (0.1 m/s bins of the treadmill speed at each sample), and the per-tick latency of
+    the model as the controller runs it (one thread)."""
     model, norm, config = load_model(model_dir)
     seqs = load_sequences(data_dir)
     holdout = tuple(config["train"]["holdout_subjects"])
     test = [s for s in seqs if s.subject in holdout] or seqs
     arch = config["arch"]
+    scored = [(s, *_scored(model, s, norm, arch)) for s in test]
     result: dict[str, Any] = {"arch": arch, "parameters": config["parameters"], "holdout_subjects": list(holdout)}
-    result["overall"] = metrics(model, test, norm, arch)
+    result["overall"] = _pooled([(p, y) for _, p, y, _ in scored])
     result["per_subject"] = {
-        str(k): metrics(model, [s for s in test if s.subject == k], norm, arch)
-        for k in sorted({s.subject for s in test})
+        str(k): _pooled([(p, y) for s, p, y, _ in scored if s.subject == k]) for k in sorted({s.subject for s in test})
     }
     result["per_task"] = {
-        k: metrics(model, [s for s in test if s.task == k], norm, arch) for k in sorted({s.task for s in test})
+        k: _pooled([(p, y) for s, p, y, _ in scored if s.task == k]) for k in sorted({s.task for s in test})
     }
+    bins: dict[float, list[tuple[Any, Any]]] = {}
+    for _, p, y, v in scored:
+        b = np.floor(np.asarray(v) / 0.1 + 0.5) * 0.1
+        for value in np.unique(b[np.isfinite(b)]):
+            sel = b == value
+            bins.setdefault(round(float(value), 1), []).append((p[sel], y[sel]))
+    result["per_speed"] = {f"{k:.1f}": _pooled(v) for k, v in sorted(bins.items()) if sum(len(a) for a, _ in v) >= 200}
+    if latency and test:
+        result["latency"] = policy_latency_ms(model_dir, test[0].features)
     return result
