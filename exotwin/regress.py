@@ -42,6 +42,7 @@ CASES: dict[str, tuple[str, str]] = {
     "stop": ("level", "0:1.0,6:0"),
 }
 DURATION_S = 12.0
+SUITE_VERSION = 2  # bump when the twin changes what the suite's recordings contain
 SKIP_S = 4.0  # controller warm-up and soft start
 BINS = 50
 
@@ -84,7 +85,7 @@ class Profile:
 
 def _cache_dir() -> Path:
     root = Path(os.environ.get("EXOTWIN_CACHE", Path.home() / ".cache" / "exotwin"))
-    digest = hashlib.sha256(json.dumps([CASES, DURATION_S, __version__]).encode()).hexdigest()[:10]
+    digest = hashlib.sha256(json.dumps([CASES, DURATION_S, SUITE_VERSION, __version__]).encode()).hexdigest()[:10]
     return root / f"regress_suite_{digest}"
 
 
