@@ -18,6 +18,7 @@ Entity paths: ``/phase/...``, ``/signals/{run}/hip_angle_deg/{left,right}``,
 from __future__ import annotations
 
 import os
+import urllib.parse
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -258,7 +259,7 @@ def build_view(
     if serve:
         url = stream.serve_grpc(default_blueprint=bp)
         rr.serve_web_viewer(connect_to=url, open_browser=False)
-        print(f"Rerun web viewer on http://127.0.0.1:9090/?url={url}")
+        print(f"Rerun web viewer on http://127.0.0.1:9090/?url={urllib.parse.quote(url, safe='')}")
     stream.log(
         "description",
         rr.TextDocument("\n".join(f"- {n}: {Path(r.path).name}" for n, r in zip(names, recs, strict=True))),
@@ -295,7 +296,7 @@ class LiveView:
         else:
             url = self.stream.serve_grpc(default_blueprint=bp)
             rr.serve_web_viewer(connect_to=url, open_browser=False)
-            print(f"Rerun web viewer on http://127.0.0.1:9090/?url={url}")
+            print(f"Rerun web viewer on http://127.0.0.1:9090/?url={urllib.parse.quote(url, safe='')}")
 
     def __call__(self, controller: Any, obs: Any, cmd: Any) -> None:
         s = self.stream
