@@ -87,6 +87,8 @@ def conditions(model: Path, subject: int, duration: float, seed: int) -> dict:
         ax2.plot(c * 100, ha, "r:", lw=1, label="human hip, assist")
         ax.set_title(name)
         ax.set_xlabel("gait phase, % (right)")
+        if name == list(TERRAINS)[-1]:
+            ax2.set_ylabel("human hip torque, N·m")
         if ax is axes[0]:
             ax.set_ylabel("assistance, N·m")
             ax.legend(loc="upper left", fontsize=7)
