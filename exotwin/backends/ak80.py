@@ -183,6 +183,17 @@ def _fields(cmd: MitCommand, p: AK80Params) -> tuple[int, int, int, int, int]:
     )
 
 
+def _command(pu: int, vu: int, kpu: int, kdu: int, tu: int, p: AK80Params) -> MitCommand:
+    """Inverse of `_fields`."""
+    return MitCommand(
+        uint_to_float(pu, -p.p_max_rad, p.p_max_rad, 16),
+        uint_to_float(vu, -p.v_max_rad_s, p.v_max_rad_s, 12),
+        uint_to_float(kpu, 0.0, p.kp_max, 12),
+        uint_to_float(kdu, 0.0, p.kd_max, 12),
+        uint_to_float(tu, -p.t_max_nm, p.t_max_nm, 12),
+    )
+
+
 def pack_command(cmd: MitCommand, p: AK80Params = FIRMWARES["legacy"]) -> bytes:
     """Legacy MIT command, 8 bytes: p16 | v12 | kp12 | kd12 | t12 (values clamped to range)."""
     pu, vu, kpu, kdu, tu = _fields(cmd, p)
@@ -216,13 +227,7 @@ def unpack_command(data: bytes, p: AK80Params = FIRMWARES["legacy"]) -> MitComma
     kpu = ((b[3] & 0xF) << 8) | b[4]
     kdu = (b[5] << 4) | (b[6] >> 4)
     tu = ((b[6] & 0xF) << 8) | b[7]
-    return MitCommand(
-        uint_to_float(pu, -p.p_max_rad, p.p_max_rad, 16),
-        uint_to_float(vu, -p.v_max_rad_s, p.v_max_rad_s, 12),
-        uint_to_float(kpu, 0.0, p.kp_max, 12),
-        uint_to_float(kdu, 0.0, p.kd_max, 12),
-        uint_to_float(tu, -p.t_max_nm, p.t_max_nm, 12),
-    )
+    return _command(pu, vu, kpu, kdu, tu, p)
 
 
 def pack_command_v3(cmd: MitCommand, p: AK80Params = FIRMWARES["v3"]) -> bytes:
@@ -252,13 +257,7 @@ def unpack_command_v3(data: bytes, p: AK80Params = FIRMWARES["v3"]) -> MitComman
     pu = (b[3] << 8) | b[4]
     vu = (b[5] << 4) | (b[6] >> 4)
     tu = ((b[6] & 0xF) << 8) | b[7]
-    return MitCommand(
-        uint_to_float(pu, -p.p_max_rad, p.p_max_rad, 16),
-        uint_to_float(vu, -p.v_max_rad_s, p.v_max_rad_s, 12),
-        uint_to_float(kpu, 0.0, p.kp_max, 12),
-        uint_to_float(kdu, 0.0, p.kd_max, 12),
-        uint_to_float(tu, -p.t_max_nm, p.t_max_nm, 12),
-    )
+    return _command(pu, vu, kpu, kdu, tu, p)
 
 
 def pack_reply(

@@ -24,10 +24,10 @@ from __future__ import annotations
 import abc
 from types import TracebackType
 
-from exotwin.errors import BackendClosedError, ContractError
+from exotwin.errors import BackendClosedError, ConfigError, ContractError
 from exotwin.types import Observation, TorqueCommand
 
-__all__ = ["Backend"]
+__all__ = ["Backend", "RealtimeBackend"]
 
 
 class Backend(abc.ABC):
@@ -138,3 +138,25 @@ class Backend(abc.ABC):
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+class RealtimeBackend(Backend):
+    """A backend on the wall clock (hardware, the TCP bridge): `run_loop` paces it at `rate_hz`.
+
+    Args:
+        rate_hz: control rate, Hz.
+    """
+
+    def __init__(self, rate_hz: float) -> None:
+        super().__init__()
+        if not rate_hz > 0:
+            raise ConfigError(f"rate_hz must be > 0 Hz, got {rate_hz}")
+        self._period = 1.0 / float(rate_hz)
+
+    @property
+    def control_period_s(self) -> float:
+        return self._period
+
+    @property
+    def realtime(self) -> bool:
+        return True

@@ -46,7 +46,7 @@ from exotwin.backends.ak80 import (
     unpack_reply,
     unpack_servo_reply_v3,
 )
-from exotwin.backends.base import Backend
+from exotwin.backends.base import RealtimeBackend
 from exotwin.backends.imu import ImuSource
 from exotwin.errors import BackendError, ConfigError
 from exotwin.types import ImuReading, MotorReading, Observation, TorqueCommand
@@ -69,7 +69,7 @@ def open_bus(channel: str, interface: str = "socketcan", bitrate: int = 1_000_00
         ) from exc
 
 
-class CanBackend(Backend):
+class CanBackend(RealtimeBackend):
     """Two AK80-9 in MIT mode (torque only) on one CAN bus, plus an IMU source.
 
     Args:
@@ -106,7 +106,7 @@ class CanBackend(Backend):
         bus: Any = None,
         bitrate: int = 1_000_000,
     ) -> None:
-        super().__init__()
+        super().__init__(rate_hz)
         if len(motor_ids) != 2 or len(set(motor_ids)) != 2 or not all(0 < int(i) < 0x80 for i in motor_ids):
             raise ConfigError(f"motor_ids must be two different CAN ids in 1..127 (left, right), got {motor_ids!r}")
         if any(abs(s) != 1 for s in signs):
@@ -125,7 +125,6 @@ class CanBackend(Backend):
         self.imu_source = imu_source
         self.signs = (float(signs[0]), float(signs[1]))
         self.offsets = (float(zero_offsets_rad[0]), float(zero_offsets_rad[1]))
-        self._period = 1.0 / float(rate_hz)
         self.reply_timeout_s = float(reply_timeout_s)
         self.zero_on_start = zero_on_start
         self.zero_silence_s = float(zero_silence_s)
@@ -138,14 +137,6 @@ class CanBackend(Backend):
         self._t0 = time.monotonic()
         self._last_time_s = 0.0
         self.frames_received = 0
-
-    @property
-    def control_period_s(self) -> float:
-        return self._period
-
-    @property
-    def realtime(self) -> bool:
-        return True
 
     # -- the listener thread ---------------------------------------------------------------
     def _on_message(self, msg: Any) -> None:

@@ -16,7 +16,7 @@ import threading
 import time
 from typing import Any
 
-from exotwin.backends.base import Backend
+from exotwin.backends.base import RealtimeBackend
 from exotwin.backends.bridge_protocol import (
     COMMAND_ENABLE,
     STATUS_ESTOP,
@@ -164,7 +164,7 @@ class _Link:
             s.close()
 
 
-class TcpBackend(Backend):
+class TcpBackend(RealtimeBackend):
     """The microcontroller bridge over TCP (or `exotwin bridge-sim` on loopback).
 
     Args:
@@ -184,23 +184,14 @@ class TcpBackend(Backend):
         first_frame_timeout_s: float = 2.0,
         reconnect: bool = True,
     ) -> None:
-        super().__init__()
+        super().__init__(rate_hz)
         if not 0 < int(port) < 65536:
             raise ConfigError(f"port must be in 1..65535, got {port}")
         self._link = _Link(host, int(port), connect_timeout_s, reconnect)
-        self._period = 1.0 / float(rate_hz)
         self.first_frame_timeout_s = first_frame_timeout_s
         self._t0 = time.monotonic()
         self._last_t = 0.0
         self._last_seq = 0
-
-    @property
-    def control_period_s(self) -> float:
-        return self._period
-
-    @property
-    def realtime(self) -> bool:
-        return True
 
     def _reset(self, seed: int | None) -> Observation:
         if self._link.sock is None:
