@@ -60,6 +60,23 @@ def online(model: Path, subject: int, duration: float) -> dict[str, dict[str, fl
     return out
 
 
+def plot(result: dict) -> None:
+    """Online R² against the assistance gain for the baseline, the control and the mitigation."""
+    fig, ax = plt.subplots(figsize=(5.5, 3.4))
+    for key, label in (
+        ("baseline_online", "trained on zero-torque data"),
+        ("control_online", "+ as much zero-torque data (control)"),
+        ("tuned_online", "+ data collected with the model in the loop"),
+    ):
+        ax.plot(GAINS, [result[key][f"{g:g}"]["r2"] for g in GAINS], "o-", label=label)
+    ax.set_xlabel("assistance gain")
+    ax.set_ylabel("online R² (closed loop)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs/figures/distribution_shift.png", dpi=110)
+    plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=None, help="the zero-torque dataset the baseline was trained on")
@@ -122,17 +139,7 @@ def main() -> None:
     result["control_offline"] = evaluate(control, zero_only)["overall"]
     print(json.dumps({k: v for k, v in result.items() if "online" in k or "offline" in k}, indent=1), flush=True)
     (ROOT / "docs/results/distribution_shift.json").write_text(json.dumps(result, indent=2, default=float))
-    fig, ax = plt.subplots(figsize=(5, 3.2))
-    for key, label in (
-        ("baseline_online", "trained on zero-torque data"),
-        ("tuned_online", "+ assisted data (fine-tuned)"),
-    ):
-        ax.plot(GAINS, [result[key][f"{g:g}"]["r2"] for g in GAINS], "o-", label=label)
-    ax.set_xlabel("assistance gain")
-    ax.set_ylabel("online R² (closed loop)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(ROOT / "docs/figures/distribution_shift.png", dpi=110)
+    plot(result)
     lines = [
         "# Distribution shift under assistance, and its mitigation (in the twin)",
         "",
