@@ -222,3 +222,79 @@ def replace_integrator(cfg):
     from dataclasses import replace
 
     return replace(cfg, integrator="rk4", substeps=8)
+
+
+def _numpy_labels(t, q, qd, cfg):
+    return estimate_labels(t, q, qd, cfg, engine="numpy").torque_nm
+
+
+@pytest.mark.parametrize("n_windows", [1, 2, 3, 5, 9, 17])
+def test_c_kernel_lanes_on_short_series(walks, n_windows):
+    """The C kernel splits a series into one chunk per SIMD lane and hip; series with fewer
+    windows than lanes (some lanes idle) give the numpy solver's labels."""
+    cfg = EstimatorConfig(window=10)
+    tr = walks[1.4]
+    sl = slice(250, 250 + n_windows + 10)
+    t, q, qd = tr.time_s[sl], tr.motor_angle_rad[sl], tr.motor_velocity_rad_s[sl]
+    c = estimate_labels(t, q, qd, cfg, engine="c").torque_nm
+    assert c.shape == (n_windows, 2)
+    np.testing.assert_allclose(c, _numpy_labels(t, q, qd, cfg), rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_c_kernel_fast_sin_and_libm_fallback_agree_with_numpy(integrator):
+    """The C rollout carries sin/cos by angle addition for small increments and redoes a
+    rollout with libm when an increment reaches 0.2 rad (a speed above 40 rad/s at RK4's 5 ms
+    sub-step): a swing at 300 rad/s takes the fallback (where the series would be off by 1e-4);
+    both give numpy's labels."""
+    cfg = EstimatorConfig(window=12, integrator=integrator)
+    t = np.arange(160) * 0.01
+    speed = np.where(t < 0.8, 3.0, 300.0)  # slow, then far beyond a hip's speed
+    q = np.stack([0.4 * np.sin(speed * t / 0.4), 0.3 * np.cos(speed * t / 0.3)], axis=1)
+    qd = np.stack([speed * np.cos(speed * t / 0.4), -speed * np.sin(speed * t / 0.3)], axis=1)
+    c = estimate_labels(t, q, qd, cfg, engine="c", repair=False).torque_nm
+    ref = _numpy_labels(t, q, qd, cfg)
+    assert np.max(np.abs(ref)) > 1.0
+    np.testing.assert_allclose(c, ref, rtol=1e-12, atol=1e-9)
+
+
+def test_c_kernel_model_at_high_speed_equals_numpy():
+    from exotwin.dynamics import step_with_jacobians
+    from exotwin.estimate import ckernel
+
+    rng = np.random.default_rng(8)
+    y = rng.uniform([-3.0, -90.0], [3.0, 90.0], size=(37, 2))  # 37: not a multiple of any lane count
+    T = rng.uniform(-15, 15, size=37)
+    for integrator in INTEGRATORS:
+        cfg = EstimatorConfig(integrator=integrator)
+        yc, Ac, Bc = ckernel.step(cfg, 0.01, y, T)
+        yn, An, Bn = step_with_jacobians(cfg.params, y, T, 0.01, integrator, cfg.substeps)
+        np.testing.assert_allclose(yc, yn, rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(Ac, An, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(Bc, Bn, rtol=1e-12, atol=1e-12)
+
+
+def test_labels_do_not_depend_on_the_simd_width(walks, tmp_path):
+    """The kernel built for 2 lanes (what a machine without AVX gets) gives the labels of the
+    native build (8 lanes with AVX-512, 4 with AVX2) to the solver's tolerance."""
+    import subprocess
+    import sys
+
+    tr = walks[1.0]
+    np.savez(tmp_path / "in.npz", t=tr.time_s, q=tr.motor_angle_rad, qd=tr.motor_velocity_rad_s)
+    code = (
+        "import numpy as np\n"
+        "from exotwin.estimate import ckernel, estimate_labels\n"
+        f"d = np.load({str(tmp_path / 'in.npz')!r})\n"
+        "r = estimate_labels(d['t'], d['q'], d['qd'], engine='c')\n"
+        f"np.save({str(tmp_path / 'out.npy')!r}, r.torque_nm)\n"
+        "print(ckernel.lanes())\n"
+    )
+    import os
+
+    env = {**os.environ, "EXOTWIN_CFLAGS": "-DEXO_W=2", "EXOTWIN_CACHE": str(tmp_path / "cache")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "2"
+    native = estimate_labels(tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s, engine="c").torque_nm
+    np.testing.assert_allclose(np.load(tmp_path / "out.npy"), native, rtol=0, atol=1e-10)

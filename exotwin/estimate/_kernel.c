@@ -1,13 +1,58 @@
-/* exotwin fast torque-label kernel: Gauss-Newton + Riccati for paper Eq. 6, one hip-window at a
- * time, each window warm-started from the previous one's solution shifted by one step.
+/* exotwin fast torque-label kernel: Gauss-Newton + Riccati for paper Eq. 6, lane-parallel.
  *
- * The model and its Jacobians mirror exotwin/dynamics.py exactly (tests compare the three
- * implementations: this C, numpy, CasADi). Compiled on first use by exotwin/estimate/ckernel.py;
- * the pure-numpy solver in fast.py is used where no C compiler exists.
+ * Each hip-window is a tiny optimal control problem (2 states, 1 input, L steps). The series is
+ * cut into EXO_W / 2 contiguous chunks per hip; each of the EXO_W SIMD lanes walks through one
+ * (hip, chunk) pair window by window, each window warm-started from the lane's previous solution
+ * (shifted by one step, see TAIL_M). All lanes run the same sweep in lock step, written with
+ * GCC/Clang vector extensions (compiled to AVX-512, AVX2, SSE2 or NEON, whatever the machine has):
+ *
+ *   sweep: rollout of each lane's trial torques with forward tangents (A_k, B_k)
+ *          -> accept the trial where the cost did not rise (else halve the step and retry)
+ *          -> backward Riccati pass + forward pass: the Gauss-Newton step du
+ *          -> a lane whose step is converged writes its label T_1 + du_1 and loads its next
+ *             window; the others try T + du in the next sweep.
+ *
+ * A window thus costs one rollout per Gauss-Newton step: the converged step (below the
+ * tolerance) is taken without rolling it out. sin and cos of the predicted angle are carried
+ * along the rollout by the angle-addition formulas with Taylor series of the small increments,
+ * from one libm sin/cos of the window's initial angle; a rollout in which some increment reached
+ * SHIFT_MAX (0.2 rad: a speed above 40 rad/s) is redone with libm.
+ *
+ * The model and its Jacobians mirror exotwin/dynamics.py (tests compare this C, numpy and
+ * CasADi). Compiled on first use by exotwin/estimate/ckernel.py; the pure-numpy solver in
+ * fast.py is used where no C compiler exists.
  */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+
+/* lanes: one 512-bit register of doubles with AVX-512, one 256-bit with AVX, else 128-bit (SSE2,
+ * NEON). More lanes than registers hold spills the rollout's working set (measured: 8 lanes on
+ * AVX2 run 2.5x slower than 4). */
+#ifndef EXO_W
+#if defined(__AVX512F__)
+#define EXO_W 8
+#elif defined(__AVX__)
+#define EXO_W 4
+#else
+#define EXO_W 2
+#endif
+#endif
+
+typedef double vd __attribute__((vector_size(8 * EXO_W)));
+typedef long long vl __attribute__((vector_size(8 * EXO_W)));
+
+#define BC(x) ((vd){0} + (double)(x))
+#ifndef SHIFT_MAX
+#define SHIFT_MAX 0.2
+#endif
+#ifndef TAIL_M
+#define TAIL_M 2
+#endif
+
+static inline vd vsel(vl m, vd a, vd b) { return (vd)(((vl)a & m) | ((vl)b & ~m)); }
+static inline vd vabs(vd x) { return (vd)((vl)x & ((vl){0} + 0x7FFFFFFFFFFFFFFFLL)); }
+static inline vd vmax(vd a, vd b) { return vsel(a > b, a, b); }
 
 typedef struct {
     double M, visc, sg, t0, dt, cq, cv, cp, ca;
@@ -15,220 +60,338 @@ typedef struct {
     int substeps;
 } params_t;
 
-static inline double accel(const params_t *p, double q, double v, double T) {
-    return (T - p->visc * v - p->sg * sin(q) - p->t0) / p->M;
+/* sin and cos of qb + d from s = sin qb, c = cos qb, for |d| < SHIFT_MAX: Taylor series of
+ * sin d to degree 11 and cos d to degree 12 (truncation < 1e-18 relative to d). *d2max keeps the
+ * largest d^2 seen, so that the caller can redo a rollout where some |d| was too large. */
+#define S3 (-1.0 / 6.0)
+#define S5 (1.0 / 120.0)
+#define S7 (-1.0 / 5040.0)
+#define S9 (1.0 / 362880.0)
+#define S11 (-1.0 / 39916800.0)
+#define C2 (-1.0 / 2.0)
+#define C4 (1.0 / 24.0)
+#define C6 (-1.0 / 720.0)
+#define C8 (1.0 / 40320.0)
+#define C10 (-1.0 / 3628800.0)
+#define C12 (1.0 / 479001600.0)
+static inline __attribute__((always_inline)) void rot(vd s, vd c, vd d, vd *so, vd *co, vd *d2max) {
+    const vd d2 = d * d;
+    const vd sn = d + (d * d2) * (S3 + d2 * (S5 + d2 * (S7 + d2 * (S9 + d2 * S11))));
+    const vd cm = d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * (C8 + d2 * (C10 + d2 * C12)))));
+    *so = s + (s * cm + c * sn);
+    *co = c + (c * cm - s * sn);
+    *d2max = vmax(*d2max, d2);
 }
 
-/* sin and cos of q + d from s = sin q, c = cos q: for |d| < 0.05 by Taylor series of sin d and
- * cos d to degree 9 / 10 (truncation < 1e-19, below double rounding), else from libm. The RK4
- * stages evaluate gravity at q plus a small offset; this saves three of four sin/cos pairs. */
-static inline void sincos_shift(double q, double s, double c, double d, double *sd, double *cd) {
-    if (fabs(d) < 0.05) {
-        const double d2 = d * d;
-        const double sn = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
-        const double cs_m1 = -d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
-        *sd = s + (s * cs_m1 + c * sn);
-        *cd = c + (c * cs_m1 - s * sn);
-    } else {
-        *sd = sin(q + d);
-        *cd = cos(q + d);
-    }
+/* the same with libm: sin and cos of qb + d (the slow path for large increments) */
+static inline __attribute__((always_inline)) void rot_libm(vd qb, vd d, vd *so, vd *co) {
+    for (int j = 0; j < EXO_W; ++j) { (*so)[j] = sin(qb[j] + d[j]); (*co)[j] = cos(qb[j] + d[j]); }
 }
 
-/* one step; A = [a00 a01 a10 a11] row-major d(qn,vn)/d(q,v); B = [b0 b1] d(qn,vn)/dT */
-static void step(const params_t *p, double q, double v, double T, double *qn, double *vn, double *A, double *B) {
-    const double M = p->M, sg = p->sg, visc = p->visc;
-    if (p->integrator == 0) {
+/* One step of the model for all lanes: (q, v) with s = sin q, c = cos q under T -> (qn, vn),
+ * sn = sin qn, cn = cos qn; Jacobians a = d(qn, vn)/d(q, v) row-major, b = d(qn, vn)/dT when
+ * a != NULL. */
+#define ROT(qb, s_, c_, d_, so, co) \
+    do { if (slow) rot_libm(qb, d_, so, co); else rot(s_, c_, d_, so, co, d2max); } while (0)
+
+static inline __attribute__((always_inline)) void vstep(const params_t *p, int integrator, int substeps, int slow,
+                                                        vd q, vd v, vd s, vd c, vd T, vd *qn, vd *vn, vd *sn, vd *cn,
+                                                        vd *a, vd *b, vd *d2max) {
+    const double M = p->M, sg = p->sg, visc = p->visc, t0 = p->t0, iM = 1.0 / M;
+    if (integrator == 0) {
         const double h = p->dt;
-        *qn = q + h * v;
-        *vn = v + h * accel(p, q, v, T);
-        if (A) {
-            A[0] = 1.0; A[1] = h; A[2] = -h * sg * cos(q) / M; A[3] = 1.0 - h * visc / M;
-            B[0] = 0.0; B[1] = h / M;
+        const vd q1 = q + h * v;
+        *vn = v + h * ((T - visc * v - sg * s - t0) * iM);
+        *qn = q1;
+        if (a) {
+            a[0] = BC(1.0); a[1] = BC(h); a[2] = -h * sg * c * iM; a[3] = BC(1.0 - h * visc * iM);
+            b[0] = BC(0.0); b[1] = BC(h * iM);
         }
+        ROT(q, s, c, q1 - q, sn, cn);
         return;
     }
-    if (p->integrator == 1) {
-        const double h = p->dt, den = M + h * visc;
-        const double v1 = (M * v + h * (T - sg * sin(q) - p->t0)) / den;
-        *vn = v1;
-        *qn = q + h * v1;
-        if (A) {
-            const double dq = -h * sg * cos(q) / den, dv = M / den, dt_ = h / den;
-            A[2] = dq; A[3] = dv; A[0] = 1.0 + h * dq; A[1] = h * dv;
-            B[1] = dt_; B[0] = h * dt_;
+    if (integrator == 1) {
+        const double h = p->dt, den = M + h * visc, iden = 1.0 / den;
+        const vd v1 = (M * v + h * (T - sg * s - t0)) * iden;
+        const vd q1 = q + h * v1;
+        *vn = v1; *qn = q1;
+        if (a) {
+            const vd dq = -h * sg * c * iden;
+            a[2] = dq; a[3] = BC(M * iden); a[0] = 1.0 + h * dq; a[1] = BC(h * M * iden);
+            b[1] = BC(h * iden); b[0] = BC(h * h * iden);
         }
+        ROT(q, s, c, q1 - q, sn, cn);
         return;
     }
-    /* rk4 with forward tangents; columns (d/dq, d/dv, d/dT) */
-    const double h = p->dt / p->substeps;
-    double Jq[3] = {1.0, 0.0, 0.0}, Jv[3] = {0.0, 1.0, 0.0};
-    const double t0 = p->t0, iM = 1.0 / M, h6 = h / 6.0; /* multiply: divisions dominated the loop */
-    for (int s = 0; s < p->substeps; ++s) {
-        const double s1 = sin(q), c1 = cos(q);
-        const double k1q = v, k1v = (T - visc * v - sg * s1 - t0) * iM;
-        const double d2 = 0.5 * h * k1q, v2 = v + 0.5 * h * k1v;
-        double s2, c2;
-        sincos_shift(q, s1, c1, d2, &s2, &c2);
-        const double k2q = v2, k2v = (T - visc * v2 - sg * s2 - t0) * iM;
-        const double d3 = 0.5 * h * k2q, v3 = v + 0.5 * h * k2v;
-        double s3, c3;
-        sincos_shift(q, s1, c1, d3, &s3, &c3);
-        const double k3q = v3, k3v = (T - visc * v3 - sg * s3 - t0) * iM;
-        const double d4 = h * k3q, v4 = v + h * k3v;
-        double s4, c4;
-        sincos_shift(q, s1, c1, d4, &s4, &c4);
-        const double k4q = v4, k4v = (T - visc * v4 - sg * s4 - t0) * iM;
-        if (A) {
-            const double g1 = sg * c1, g2 = sg * c2, g3 = sg * c3, g4 = sg * c4;
-            double nq[3], nv[3];
-            for (int j = 0; j < 3; ++j) {
-                const double eT = (j == 2) ? 1.0 : 0.0;
-                const double d1q = Jv[j], d1v = (eT - visc * Jv[j] - g1 * Jq[j]) * iM;
-                const double s2q = Jq[j] + 0.5 * h * d1q, s2v = Jv[j] + 0.5 * h * d1v;
-                const double d2q = s2v, d2v = (eT - visc * s2v - g2 * s2q) * iM;
-                const double s3q = Jq[j] + 0.5 * h * d2q, s3v = Jv[j] + 0.5 * h * d2v;
-                const double d3q = s3v, d3v = (eT - visc * s3v - g3 * s3q) * iM;
-                const double s4q = Jq[j] + h * d3q, s4v = Jv[j] + h * d3v;
-                const double d4q = s4v, d4v = (eT - visc * s4v - g4 * s4q) * iM;
-                nq[j] = Jq[j] + h6 * (d1q + 2 * d2q + 2 * d3q + d4q);
-                nv[j] = Jv[j] + h6 * (d1v + 2 * d2v + 2 * d3v + d4v);
-            }
-            memcpy(Jq, nq, sizeof nq);
-            memcpy(Jv, nv, sizeof nv);
+    /* rk4 with forward tangents: columns d/dq (Jq0, Jv0), d/dv (Jq1, Jv1), d/dT (Jq2, Jv2) */
+    const double h = p->dt / substeps, h2 = 0.5 * h, h6 = h / 6.0, av = -visc * iM;
+    vd Jq0 = BC(1.0), Jv0 = BC(0.0), Jq1 = BC(0.0), Jv1 = BC(1.0), Jq2 = BC(0.0), Jv2 = BC(0.0);
+    for (int st = 0; st < substeps; ++st) {
+        const vd s1 = s, c1 = c;
+        const vd k1q = v, k1v = (T - visc * v - sg * s1 - t0) * iM;
+        const vd d2 = h2 * k1q, v2 = v + h2 * k1v;
+        vd s2, c2;
+        ROT(q, s1, c1, d2, &s2, &c2);
+        const vd k2q = v2, k2v = (T - visc * v2 - sg * s2 - t0) * iM;
+        const vd d3 = h2 * k2q, v3 = v + h2 * k2v;
+        vd s3, c3;
+        ROT(q, s1, c1, d3, &s3, &c3);
+        const vd k3q = v3, k3v = (T - visc * v3 - sg * s3 - t0) * iM;
+        const vd d4 = h * k3q, v4 = v + h * k3v;
+        vd s4, c4;
+        ROT(q, s1, c1, d4, &s4, &c4);
+        const vd k4q = v4, k4v = (T - visc * v4 - sg * s4 - t0) * iM;
+        if (a) {
+            const vd g1 = (-sg * iM) * c1, g2 = (-sg * iM) * c2, g3 = (-sg * iM) * c3, g4 = (-sg * iM) * c4;
+#define TAN(JQ, JV, ET)                                                                  \
+    do {                                                                                 \
+        const vd e1q = JV, e1v = av * JV + g1 * JQ + (ET);                               \
+        const vd x2q = JQ + h2 * e1q, x2v = JV + h2 * e1v;                               \
+        const vd e2q = x2v, e2v = av * x2v + g2 * x2q + (ET);                            \
+        const vd x3q = JQ + h2 * e2q, x3v = JV + h2 * e2v;                               \
+        const vd e3q = x3v, e3v = av * x3v + g3 * x3q + (ET);                            \
+        const vd x4q = JQ + h * e3q, x4v = JV + h * e3v;                                 \
+        const vd e4q = x4v, e4v = av * x4v + g4 * x4q + (ET);                            \
+        JQ = JQ + h6 * (e1q + 2.0 * e2q + 2.0 * e3q + e4q);                              \
+        JV = JV + h6 * (e1v + 2.0 * e2v + 2.0 * e3v + e4v);                              \
+    } while (0)
+            TAN(Jq0, Jv0, 0.0);
+            TAN(Jq1, Jv1, 0.0);
+            TAN(Jq2, Jv2, iM);
+#undef TAN
         }
-        q = q + h6 * (k1q + 2 * k2q + 2 * k3q + k4q);
-        v = v + h6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+        const vd q1 = q + h6 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q);
+        v = v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        ROT(q, s1, c1, q1 - q, &s, &c);
+        q = q1;
     }
-    *qn = q; *vn = v;
-    if (A) {
-        A[0] = Jq[0]; A[1] = Jq[1]; A[2] = Jv[0]; A[3] = Jv[1];
-        B[0] = Jq[2]; B[1] = Jv[2];
+    *qn = q; *vn = v; *sn = s; *cn = c;
+    if (a) {
+        a[0] = Jq0; a[1] = Jq1; a[2] = Jv0; a[3] = Jv1;
+        b[0] = Jq2; b[1] = Jv2;
     }
 }
 
-/* rollout from (q0, v0) under T[0..L-1]; returns the cost; X, A, B filled when A != NULL */
-static double rollout(const params_t *p, int L, double q0, double v0, const double *T, const double *rq,
-                      const double *rv, double *eq, double *ev, double *A, double *B) {
-    double q = q0, v = v0, cost = 0.0;
+typedef struct {
+    vd *T, *TT, *DU, *DN, *RQ, *RV, *EQ, *EV, *A, *B, *KF, *K0, *K1; /* A: 4 per step, B: 2 per step */
+} lanes_t;
+
+/* rollout of all lanes from (q0, v0) under TT; fills EQ, EV, A, B; returns the cost of Eq. 6 */
+static inline __attribute__((always_inline)) vd rollout_(const params_t *p, int integrator, int substeps, int slow,
+                                                         int L, vd q0, vd v0, vd s0, vd c0, lanes_t *w, vd *d2max) {
+    vd q = q0, v = v0, s = s0, c = c0, cost = BC(0.0);
     for (int k = 0; k < L; ++k) {
-        double qn, vn;
-        step(p, q, v, T[k], &qn, &vn, A ? A + 4 * k : NULL, B ? B + 2 * k : NULL);
-        q = qn; v = vn;
+        vd qn, vn, sn, cn;
+        vstep(p, integrator, substeps, slow, q, v, s, c, w->TT[k], &qn, &vn, &sn, &cn, w->A + 4 * k, w->B + 2 * k,
+              d2max);
+        q = qn; v = vn; s = sn; c = cn;
         const double wq = (k < L - 1) ? p->cq : p->cp, wv = (k < L - 1) ? p->cv : p->cp;
-        const double e0 = q - rq[k], e1 = v - rv[k];
-        if (eq) { eq[k] = e0; ev[k] = e1; }
-        cost += wq * e0 * e0 + wv * e1 * e1 + p->ca * T[k] * T[k];
+        const vd e0 = q - w->RQ[k], e1 = v - w->RV[k];
+        w->EQ[k] = e0; w->EV[k] = e1;
+        cost += wq * e0 * e0 + wv * e1 * e1 + p->ca * w->TT[k] * w->TT[k];
     }
     return cost;
 }
 
-/* Solve one hip-window in place (stopping rule: see the end of the loop). rq, rv: measured states at t+1 .. t+L; (q0, v0) at t.
- * work: 16 L doubles. Returns the number of iterations (negative if not converged). */
-static int solve_one(const params_t *p, int L, double q0, double v0, const double *rq, const double *rv, double *T,
-                     double tol, int max_iter, double *work) {
-    double *eq = work, *ev = eq + L, *A = ev + L, *B = A + 4 * L, *kff = B + 2 * L, *K0 = kff + L, *K1 = K0 + L,
-           *du = K1 + L, *Tn = du + L, *eqn = Tn + L, *evn = eqn + L;
-    double *An = evn + L; /* 4L */
-    double *Bn = An + 4 * L; /* 2L: total 16 L + ... allocated by caller as 20 L */
-    double cost = rollout(p, L, q0, v0, T, rq, rv, eq, ev, A, B);
+/* the rollout, specialised for each integrator and for RK4 with 1 or 2 sub-steps (unrolled) */
+static vd rollout_fast(const params_t *p, int L, vd q0, vd v0, vd s0, vd c0, lanes_t *w, vd *d2max) {
+    if (p->integrator == 0) return rollout_(p, 0, 1, 0, L, q0, v0, s0, c0, w, d2max);
+    if (p->integrator == 1) return rollout_(p, 1, 1, 0, L, q0, v0, s0, c0, w, d2max);
+    if (p->substeps == 2) return rollout_(p, 2, 2, 0, L, q0, v0, s0, c0, w, d2max);
+    if (p->substeps == 1) return rollout_(p, 2, 1, 0, L, q0, v0, s0, c0, w, d2max);
+    return rollout_(p, 2, p->substeps, 0, L, q0, v0, s0, c0, w, d2max);
+}
+
+static __attribute__((noinline)) vd rollout_slow(const params_t *p, int L, vd q0, vd v0, vd s0, vd c0, lanes_t *w) {
+    vd unused = BC(0.0);
+    return rollout_(p, p->integrator, p->integrator == 2 ? p->substeps : 1, 1, L, q0, v0, s0, c0, w, &unused);
+}
+
+/* the rollout: the fast path, redone with libm where some angle increment was too large for it */
+static vd rollout(const params_t *p, int L, vd q0, vd v0, vd s0, vd c0, lanes_t *w) {
+    vd d2max = BC(0.0);
+    const vd cost = rollout_fast(p, L, q0, v0, s0, c0, w, &d2max);
+    int bad = 0;
+    for (int j = 0; j < EXO_W; ++j) bad |= !(d2max[j] < SHIFT_MAX * SHIFT_MAX);
+    return bad ? rollout_slow(p, L, q0, v0, s0, c0, w) : cost;
+}
+
+/* Gauss-Newton step DN of all lanes about TT (backward Riccati, forward pass); returns max |DN| */
+static vd riccati(const params_t *p, int L, lanes_t *w) {
     const double ca = p->ca;
-    double prev_step = INFINITY;
-    for (int it = 1; it <= max_iter; ++it) {
-        double p00 = p->cp, p01 = 0.0, p11 = p->cp;
-        double g0 = p->cp * eq[L - 1], g1 = p->cp * ev[L - 1];
-        for (int k = L - 1; k >= 0; --k) {
-            const double a00 = A[4 * k], a01 = A[4 * k + 1], a10 = A[4 * k + 2], a11 = A[4 * k + 3];
-            const double b0 = B[2 * k], b1 = B[2 * k + 1];
-            const double pb0 = p00 * b0 + p01 * b1, pb1 = p01 * b0 + p11 * b1;
-            const double quu = ca + b0 * pb0 + b1 * pb1;
-            const double qu = ca * T[k] + b0 * g0 + b1 * g1;
-            const double qx0 = pb0 * a00 + pb1 * a10, qx1 = pb0 * a01 + pb1 * a11;
-            const double inv = 1.0 / quu;
-            kff[k] = -qu * inv; K0[k] = -qx0 * inv; K1[k] = -qx1 * inv;
-            if (k == 0) break;
-            const double pa00 = p00 * a00 + p01 * a10, pa01 = p00 * a01 + p01 * a11;
-            const double pa10 = p01 * a00 + p11 * a10, pa11 = p01 * a01 + p11 * a11;
-            const double n00 = a00 * pa00 + a10 * pa10 - qx0 * qx0 * inv;
-            const double n01 = a00 * pa01 + a10 * pa11 - qx0 * qx1 * inv;
-            const double n11 = a01 * pa01 + a11 * pa11 - qx1 * qx1 * inv;
-            const double h0 = a00 * g0 + a10 * g1 - qx0 * qu * inv;
-            const double h1 = a01 * g0 + a11 * g1 - qx1 * qu * inv;
-            const double wq = p->cq, wv = p->cv; /* stage k-1 < L-1 */
-            p00 = n00 + wq; p01 = n01; p11 = n11 + wv;
-            g0 = h0 + wq * eq[k - 1]; g1 = h1 + wv * ev[k - 1];
-        }
-        double d0 = 0.0, d1 = 0.0, step_max = 0.0;
-        for (int k = 0; k < L; ++k) {
-            const double u = kff[k] + K0[k] * d0 + K1[k] * d1;
-            du[k] = u;
-            const double a00 = A[4 * k], a01 = A[4 * k + 1], a10 = A[4 * k + 2], a11 = A[4 * k + 3];
-            const double nd0 = a00 * d0 + a01 * d1 + B[2 * k] * u;
-            const double nd1 = a10 * d0 + a11 * d1 + B[2 * k + 1] * u;
-            d0 = nd0; d1 = nd1;
-        }
-        double alpha = 1.0, cn = 0.0;
-        for (int ls = 0; ls < 30; ++ls) {
-            for (int k = 0; k < L; ++k) Tn[k] = T[k] + alpha * du[k];
-            cn = rollout(p, L, q0, v0, Tn, rq, rv, eqn, evn, An, Bn);
-            if (!(cn > cost * (1.0 + 1e-14) + 1e-300)) break;
-            alpha *= 0.5;
-        }
-        for (int k = 0; k < L; ++k) {
-            const double s = fabs(alpha * du[k]);
-            if (s > step_max) step_max = s;
-        }
-        memcpy(T, Tn, sizeof(double) * L);
-        memcpy(eq, eqn, sizeof(double) * L);
-        memcpy(ev, evn, sizeof(double) * L);
-        memcpy(A, An, sizeof(double) * 4 * L);
-        memcpy(B, Bn, sizeof(double) * 2 * L);
-        cost = cn;
-        /* Gauss-Newton converges linearly: the next step is about step^2 / previous step, and
-         * the distance to the optimum about that too. Stop when it is below tol / 10. */
-        if (step_max < tol || (it > 1 && alpha == 1.0 && step_max < prev_step && step_max * step_max < 0.1 * tol * prev_step)) return it;
-        prev_step = step_max;
+    vd p00 = BC(p->cp), p01 = BC(0.0), p11 = BC(p->cp);
+    vd g0 = p->cp * w->EQ[L - 1], g1 = p->cp * w->EV[L - 1];
+    for (int k = L - 1; k >= 0; --k) {
+        const vd a00 = w->A[4 * k], a01 = w->A[4 * k + 1], a10 = w->A[4 * k + 2], a11 = w->A[4 * k + 3];
+        const vd b0 = w->B[2 * k], b1 = w->B[2 * k + 1];
+        const vd pb0 = p00 * b0 + p01 * b1, pb1 = p01 * b0 + p11 * b1;
+        const vd quu = ca + b0 * pb0 + b1 * pb1;
+        const vd qu = ca * w->TT[k] + b0 * g0 + b1 * g1;
+        const vd qx0 = pb0 * a00 + pb1 * a10, qx1 = pb0 * a01 + pb1 * a11;
+        const vd inv = 1.0 / quu;
+        w->KF[k] = -qu * inv; w->K0[k] = -qx0 * inv; w->K1[k] = -qx1 * inv;
+        if (k == 0) break;
+        const vd pa00 = p00 * a00 + p01 * a10, pa01 = p00 * a01 + p01 * a11;
+        const vd pa10 = p01 * a00 + p11 * a10, pa11 = p01 * a01 + p11 * a11;
+        const vd n00 = a00 * pa00 + a10 * pa10 - qx0 * qx0 * inv;
+        const vd n01 = a00 * pa01 + a10 * pa11 - qx0 * qx1 * inv;
+        const vd n11 = a01 * pa01 + a11 * pa11 - qx1 * qx1 * inv;
+        const vd h0 = a00 * g0 + a10 * g1 - qx0 * qu * inv;
+        const vd h1 = a01 * g0 + a11 * g1 - qx1 * qu * inv;
+        p00 = n00 + p->cq; p01 = n01; p11 = n11 + p->cv; /* stage k-1 < L-1 */
+        g0 = h0 + p->cq * w->EQ[k - 1]; g1 = h1 + p->cv * w->EV[k - 1];
     }
-    return -max_iter;
+    vd d0 = BC(0.0), d1 = BC(0.0), smax = BC(0.0);
+    for (int k = 0; k < L; ++k) {
+        const vd u = w->KF[k] + w->K0[k] * d0 + w->K1[k] * d1;
+        w->DN[k] = u;
+        smax = vmax(smax, vabs(u));
+        const vd nd0 = w->A[4 * k] * d0 + w->A[4 * k + 1] * d1 + w->B[2 * k] * u;
+        const vd nd1 = w->A[4 * k + 2] * d0 + w->A[4 * k + 3] * d1 + w->B[2 * k + 1] * u;
+        d0 = nd0; d1 = nd1;
+    }
+    return smax;
+}
+
+static void *lanes_alloc(size_t n) {
+    void *ptr = NULL;
+    if (posix_memalign(&ptr, sizeof(vd) < 64 ? 64 : sizeof(vd), n * sizeof(vd) + 64) != 0) return NULL;
+    memset(ptr, 0, n * sizeof(vd));
+    return ptr;
 }
 
 /* Labels of a uniform series. q, v: (N, 2) row-major [left, right]. labels: (N - L, 2).
- * pr: M, visc, sg, t0, dt, cq, cv, cp, ca. Returns the total Gauss-Newton iterations, or -1 on
- * an allocation failure, or -(2 + t) if window t did not converge. */
+ * pr: M, visc, sg, t0, dt, cq, cv, cp, ca. A window stops when its Gauss-Newton step, or the
+ * next step predicted from the linear convergence rate (step^2 / previous step), is below tol.
+ * Returns the total Gauss-Newton steps, or -1 on an allocation failure, or -(2 + t) if window
+ * t did not converge in max_iter steps. */
 long exo_label_series(long N, int L, const double *q, const double *v, double *labels, const double *pr,
                       int integrator, int substeps, double tol, int max_iter) {
     params_t p = {pr[0], pr[1], pr[2], pr[3], pr[4], pr[5], pr[6], pr[7], pr[8], integrator, substeps};
-    double *work = (double *)malloc(sizeof(double) * (24 * (size_t)L + 8));
-    double *T = (double *)malloc(sizeof(double) * 2 * (size_t)L);
-    double *rq = (double *)malloc(sizeof(double) * (size_t)L), *rv = (double *)malloc(sizeof(double) * (size_t)L);
-    if (!work || !T || !rq || !rv) { free(work); free(T); free(rq); free(rv); return -1; }
+    const long nwin = N - L;
+    if (nwin <= 0) return 0;
+    vd *buf = (vd *)lanes_alloc((size_t)L * 19);
+    if (!buf) return -1;
+    lanes_t w = {buf, buf + L, buf + 2 * L, buf + 3 * L, buf + 4 * L, buf + 5 * L, buf + 6 * L, buf + 7 * L,
+                 buf + 8 * L, buf + 12 * L, buf + 14 * L, buf + 15 * L, buf + 16 * L};
+    const int nchunk = EXO_W / 2;
+    long t_cur[EXO_W], t_end[EXO_W];
+    int hip[EXO_W] = {0}, it[EXO_W] = {0}, ls[EXO_W] = {0}, fresh[EXO_W] = {0}, alpha1[EXO_W] = {0},
+        alive[EXO_W] = {0};
+    double prev[EXO_W] = {0};
+    vd Q0 = BC(0.0), V0 = BC(0.0), S0 = BC(0.0), C0 = BC(1.0), COST = BC(0.0), ALPHA = BC(1.0);
     long total = 0;
-    for (long t = 0; t + L < N; ++t) {
-        for (int h = 0; h < 2; ++h) {
-            double *Th = T + h * L;
-            for (int k = 0; k < L; ++k) { rq[k] = q[2 * (t + k + 1) + h]; rv[k] = v[2 * (t + k + 1) + h]; }
-            if (t == 0) { /* inverse dynamics of the measurement (trapezoidal) */
-                for (int k = 0; k < L; ++k) {
-                    const double qa = q[2 * (t + k) + h], qb = q[2 * (t + k + 1) + h];
-                    const double va = v[2 * (t + k) + h], vb = v[2 * (t + k + 1) + h];
-                    Th[k] = p.M * (vb - va) / p.dt + p.visc * 0.5 * (va + vb) + p.sg * sin(0.5 * (qa + qb)) + p.t0;
-                }
-            } else { /* warm start: the previous window's torques shifted by one step */
-                memmove(Th, Th + 1, sizeof(double) * (L - 1));
-            }
-            const int it = solve_one(&p, L, q[2 * t + h], v[2 * t + h], rq, rv, Th, tol, max_iter, work);
-            if (it < 0) { free(work); free(T); free(rq); free(rv); return -(2 + t); }
-            total += it;
-            labels[2 * t + h] = Th[0];
+    int n_alive = 0;
+
+    /* load window t into lane j (T of the lane must already hold the warm start) */
+#define LOAD(j, t)                                                                                  \
+    do {                                                                                            \
+        const long t_ = (t);                                                                        \
+        const int h_ = hip[j];                                                                      \
+        Q0[j] = q[2 * t_ + h_]; V0[j] = v[2 * t_ + h_];                                             \
+        S0[j] = sin(Q0[j]); C0[j] = cos(Q0[j]);                                                     \
+        for (int k = 0; k < L; ++k) {                                                               \
+            w.RQ[k][j] = q[2 * (t_ + k + 1) + h_]; w.RV[k][j] = v[2 * (t_ + k + 1) + h_];           \
+            w.TT[k][j] = w.T[k][j];                                                                 \
+        }                                                                                           \
+        it[j] = 0; ls[j] = 0; fresh[j] = 1; alpha1[j] = 0; prev[j] = INFINITY; ALPHA[j] = 1.0;      \
+    } while (0)
+
+    for (int j = 0; j < EXO_W; ++j) {
+        const int c = j / 2;
+        hip[j] = j % 2;
+        t_cur[j] = nwin * c / nchunk;
+        t_end[j] = nwin * (c + 1) / nchunk;
+        alive[j] = t_cur[j] < t_end[j];
+        if (!alive[j]) { C0[j] = 1.0; continue; }
+        ++n_alive;
+        const long t = t_cur[j];
+        for (int k = 0; k < L; ++k) { /* cold start: inverse dynamics of the measurement (trapezoidal) */
+            const double qa = q[2 * (t + k) + hip[j]], qb = q[2 * (t + k + 1) + hip[j]];
+            const double va = v[2 * (t + k) + hip[j]], vb = v[2 * (t + k + 1) + hip[j]];
+            w.T[k][j] = p.M * (vb - va) / p.dt + p.visc * 0.5 * (va + vb) + p.sg * sin(0.5 * (qa + qb)) + p.t0;
         }
+        LOAD(j, t);
     }
-    free(work); free(T); free(rq); free(rv);
+
+    while (n_alive > 0) {
+        const vd cost = rollout(&p, L, Q0, V0, S0, C0, &w);
+        /* accept where fresh, where the cost did not rise, or after 30 halvings */
+        vl acc;
+        for (int j = 0; j < EXO_W; ++j)
+            acc[j] = (fresh[j] || ls[j] >= 30 || !(cost[j] > COST[j] * (1.0 + 1e-14) + 1e-300)) ? -1 : 0;
+        for (int k = 0; k < L; ++k) w.T[k] = vsel(acc, w.TT[k], w.T[k]);
+        COST = vsel(acc, cost, COST);
+        const vd smax = riccati(&p, L, &w);
+        vl cont = {0}, rej = {0};
+        for (int j = 0; j < EXO_W; ++j) {
+            if (!alive[j]) continue;
+            if (!acc[j]) { rej[j] = -1; ALPHA[j] *= 0.5; ++ls[j]; continue; }
+            if (!fresh[j]) { /* the step just accepted */
+                alpha1[j] = (ALPHA[j] == 1.0);
+            }
+            ++it[j];
+            const double s = smax[j];
+            const int done = s < tol || (it[j] > 1 && alpha1[j] && s < prev[j] && s * s < 0.1 * tol * prev[j]);
+            if (!done) {
+                if (it[j] >= max_iter) { free(buf); return -(2 + t_cur[j]); }
+                cont[j] = -1;
+                fresh[j] = 0;
+                ls[j] = 0;
+                continue;
+            }
+            total += it[j];
+            const long t = t_cur[j];
+            labels[2 * t + hip[j]] = w.TT[0][j] + w.DN[0][j];
+            if (t + 1 >= t_end[j]) { alive[j] = 0; --n_alive; continue; }
+            /* warm start: this window's torques (with the final step) shifted by one step, except
+             * the last TAIL_M, kept in place: the terminal weight makes the torques of a window's
+             * last steps large (they steer the final state), and the next window's solution has
+             * that shape again at the same place (this saves ~0.5 Gauss-Newton steps a window) */
+            for (int k = 0; k < L; ++k) {
+                const int src = (k < L - TAIL_M) ? k + 1 : k;
+                w.T[k][j] = w.TT[src][j] + w.DN[src][j];
+            }
+            t_cur[j] = t + 1;
+            LOAD(j, t + 1);
+        }
+        /* lanes going on: du = DN, trial T + du; rejected lanes: trial T + alpha du */
+        for (int k = 0; k < L; ++k) {
+            w.DU[k] = vsel(cont, w.DN[k], w.DU[k]);
+            w.TT[k] = vsel(cont, w.T[k] + w.DN[k], vsel(rej, w.T[k] + ALPHA * w.DU[k], w.TT[k]));
+        }
+        for (int j = 0; j < EXO_W; ++j) /* prev: the step about to be tried (taken if alpha stays 1) */
+            if (cont[j]) { ALPHA[j] = 1.0; prev[j] = smax[j]; }
+    }
+    free(buf);
     return total;
+#undef LOAD
 }
 
-/* One step of the model for n states (used by the tests to compare with numpy and CasADi). */
+/* SIMD lanes this build uses. */
+int exo_lanes(void) { return EXO_W; }
+
+/* One step of the model for n states (the tests compare it with numpy and CasADi). */
 void exo_step(long n, const double *q, const double *v, const double *T, double *qn, double *vn, double *A,
               double *B, const double *pr, int integrator, int substeps) {
     params_t p = {pr[0], pr[1], pr[2], pr[3], pr[4], 0, 0, 0, 0, integrator, substeps};
-    for (long i = 0; i < n; ++i) step(&p, q[i], v[i], T[i], qn + i, vn + i, A ? A + 4 * i : NULL, B ? B + 2 * i : NULL);
+    for (long i0 = 0; i0 < n; i0 += EXO_W) {
+        vd vq = BC(0.0), vv = BC(0.0), vT = BC(0.0), vs = BC(0.0), vc = BC(1.0), oq, ov, os, oc, a[4], b[2];
+        const int m = (n - i0) < EXO_W ? (int)(n - i0) : EXO_W;
+        for (int j = 0; j < m; ++j) {
+            vq[j] = q[i0 + j]; vv[j] = v[i0 + j]; vT[j] = T[i0 + j];
+            vs[j] = sin(vq[j]); vc[j] = cos(vq[j]);
+        }
+        vd d2max = BC(0.0);
+        vstep(&p, p.integrator, p.substeps, 0, vq, vv, vs, vc, vT, &oq, &ov, &os, &oc, a, b, &d2max);
+        int bad = 0;
+        for (int j = 0; j < EXO_W; ++j) bad |= !(d2max[j] < SHIFT_MAX * SHIFT_MAX);
+        if (bad) vstep(&p, p.integrator, p.substeps, 1, vq, vv, vs, vc, vT, &oq, &ov, &os, &oc, a, b, &d2max);
+        for (int j = 0; j < m; ++j) {
+            const long i = i0 + j;
+            qn[i] = oq[j]; vn[i] = ov[j];
+            if (A) { A[4 * i] = a[0][j]; A[4 * i + 1] = a[1][j]; A[4 * i + 2] = a[2][j]; A[4 * i + 3] = a[3][j]; }
+            if (B) { B[2 * i] = b[0][j]; B[2 * i + 1] = b[1][j]; }
+        }
+    }
 }

@@ -1,9 +1,13 @@
 """The C kernel of the fast solver (`_kernel.c`): compiled on first use, loaded with ctypes.
 
-The source is compiled with the system C compiler (`$CC`, else `cc` or `gcc`, with `-O3`) into
-`$EXOTWIN_CACHE` (default `~/.cache/exotwin`), keyed by a hash of the source, and reused. Where
-no compiler works, or `EXOTWIN_NO_C=1`, `available()` is False and exotwin uses the pure-numpy
-solver, which gives the same labels (tests check both).
+The source is compiled with the system C compiler (`$CC`, else `cc` or `gcc`) with
+`-O3 -march=native` (the SIMD width follows the machine: 8 lanes with AVX-512, 4 with AVX2, 2
+otherwise), falling back to plain `-O3` where the compiler rejects `-march=native`, into
+`$EXOTWIN_CACHE` (default `~/.cache/exotwin`), keyed by a hash of the source, the flags and the
+CPU, and reused. `EXOTWIN_CFLAGS` replaces the machine flags (e.g. `EXOTWIN_CFLAGS=-mavx2` to
+build for other machines sharing the cache). Where no compiler works, or `EXOTWIN_NO_C=1`,
+`available()` is False and exotwin uses the pure-numpy solver, which gives the same labels
+(tests check both).
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -21,7 +26,7 @@ import numpy.typing as npt
 
 from exotwin.estimate.config import EstimatorConfig
 
-__all__ = ["available", "label_series", "step"]
+__all__ = ["available", "label_series", "lanes", "step"]
 
 FloatArray = npt.NDArray[np.float64]
 _SRC = Path(__file__).with_name("_kernel.c")
@@ -36,6 +41,46 @@ def _cache_dir() -> Path:
     return Path(root)
 
 
+def _cpu_id() -> bytes:
+    """What identifies this CPU's instruction set (the flags line of /proc/cpuinfo on Linux)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith(("flags", "Features")):
+                return line.encode()
+    except OSError:
+        pass
+    return platform.machine().encode() + platform.processor().encode()
+
+
+def _flag_sets() -> list[list[str]]:
+    custom = os.environ.get("EXOTWIN_CFLAGS")
+    if custom is not None:
+        return [custom.split()]
+    return [["-march=native"], []]
+
+
+def _build(flags: list[str]) -> ctypes.CDLL | None:
+    src = _SRC.read_bytes()
+    key = src + sys.platform.encode() + " ".join(flags).encode() + (_cpu_id() if flags else b"")
+    out = _cache_dir() / f"exotwin_kernel_{hashlib.sha256(key).hexdigest()[:16]}.so"
+    if not out.exists():
+        cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+        if cc is None:
+            return None
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(f".{os.getpid()}.tmp")
+        cmd = [cc, "-O3", *flags, "-fPIC", "-shared", "-o", str(tmp), str(_SRC), "-lm"]
+        try:
+            subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        os.replace(tmp, out)
+    try:
+        return ctypes.CDLL(str(out))
+    except OSError:
+        return None
+
+
 def _load() -> ctypes.CDLL | None:
     global _lib, _tried
     if _tried:
@@ -43,28 +88,18 @@ def _load() -> ctypes.CDLL | None:
     _tried = True
     if os.environ.get("EXOTWIN_NO_C"):
         return None
-    src = _SRC.read_bytes()
-    tag = hashlib.sha256(src + sys.platform.encode()).hexdigest()[:16]
-    out = _cache_dir() / f"exotwin_kernel_{tag}.so"
-    if not out.exists():
-        cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-        if cc is None:
-            return None
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(f".{os.getpid()}.tmp")
-        cmd = [cc, "-O3", "-fPIC", "-shared", "-o", str(tmp), str(_SRC), "-lm"]
-        try:
-            subprocess.run(cmd, check=True, capture_output=True, timeout=120)
-        except (OSError, subprocess.SubprocessError):
-            return None
-        os.replace(tmp, out)
-    try:
-        lib = ctypes.CDLL(str(out))
-    except OSError:
+    lib = None
+    for flags in _flag_sets():
+        lib = _build(flags)
+        if lib is not None:
+            break
+    if lib is None:
         return None
     lib.exo_label_series.restype = ctypes.c_long
     lib.exo_label_series.argtypes = [ctypes.c_long, ctypes.c_int, _dp, _dp, _dp, _dp, ctypes.c_int, ctypes.c_int,
                                      ctypes.c_double, ctypes.c_int]  # fmt: skip
+    lib.exo_lanes.restype = ctypes.c_int
+    lib.exo_lanes.argtypes = []
     lib.exo_step.restype = None
     lib.exo_step.argtypes = [ctypes.c_long, _dp, _dp, _dp, _dp, _dp, _dp, _dp, _dp, ctypes.c_int, ctypes.c_int]
     _lib = lib
@@ -74,6 +109,12 @@ def _load() -> ctypes.CDLL | None:
 def available() -> bool:
     """Whether the C kernel compiled and loaded."""
     return _load() is not None
+
+
+def lanes() -> int:
+    """SIMD lanes of the loaded kernel (windows solved at once), 0 if it is unavailable."""
+    lib = _load()
+    return int(lib.exo_lanes()) if lib is not None else 0
 
 
 def _ptr(a: FloatArray) -> ctypes._Pointer[ctypes.c_double]:
@@ -91,8 +132,8 @@ def label_series(
     cfg: EstimatorConfig, dt: float, q: FloatArray, v: FloatArray, tol_nm: float = 1e-12, max_iter: int = 100
 ) -> tuple[FloatArray, int]:
     """Labels (N - L, 2) of a uniform, finite series q, v (N, 2); returns them and the total
-    Gauss-Newton iterations. A window stops when its step, or the next step predicted from the
-    linear convergence rate (step^2 / previous step), is below `tol_nm`.
+    Gauss-Newton steps. A window stops when its step, or the next step predicted from the
+    linear convergence rate (step^2 / previous step), is below `tol_nm` (resp. `tol_nm` / 10).
     Raises RuntimeError if the kernel is unavailable or a window fails."""
     lib = _load()
     if lib is None:
