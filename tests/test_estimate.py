@@ -298,3 +298,17 @@ def test_labels_do_not_depend_on_the_simd_width(walks, tmp_path):
     assert out.stdout.strip() == "2"
     native = estimate_labels(tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s, engine="c").torque_nm
     np.testing.assert_allclose(np.load(tmp_path / "out.npy"), native, rtol=0, atol=1e-10)
+
+
+def test_c_engine_blocks_do_not_change_labels(walks, monkeypatch):
+    """Long logs go to the C kernel in blocks (so the progress bar moves); block edges start
+    cold, which must not change the labels beyond the solver's tolerance."""
+    from exotwin.estimate import api
+
+    tr = walks[1.4]
+    t, q, qd = tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s
+    whole = estimate_labels(t, q, qd, engine="c")
+    monkeypatch.setattr(api, "C_BLOCK", 37)
+    blocks = estimate_labels(t, q, qd, engine="c")
+    assert blocks.windows == whole.windows == len(t) - 25
+    np.testing.assert_allclose(blocks.torque_nm, whole.torque_nm, rtol=0, atol=1e-10)

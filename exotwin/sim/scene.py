@@ -32,7 +32,8 @@ from exotwin.gait.subject import Subject
 
 __all__ = ["EXO_PREFIX", "MODELS_DIR", "CouplingParams", "build_scene", "compile_scene", "human_model", "scale_human"]
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+MODELS_DIR = Path(__file__).resolve().parents[1] / "_models"
+"""The MJCF models: `models/` of the repository (`exotwin/_models` links to it; wheels carry a copy)."""
 EXO_PREFIX = "hip_exo/"
 """Prefix PyMJCF gives every exoskeleton element once attached (e.g. 'hip_exo/hip_left')."""
 
