@@ -75,11 +75,13 @@ typedef struct {
 #define C10 (-1.0 / 3628800.0)
 #define C12 (1.0 / 479001600.0)
 static inline __attribute__((always_inline)) void rot(vd s, vd c, vd d, vd *so, vd *co, vd *d2max) {
-    const vd d2 = d * d;
-    const vd sn = d + (d * d2) * (S3 + d2 * (S5 + d2 * (S7 + d2 * (S9 + d2 * S11))));
-    const vd cm = d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * (C8 + d2 * (C10 + d2 * C12)))));
-    *so = s + (s * cm + c * sn);
-    *co = c + (c * cm - s * sn);
+    /* Estrin's scheme: the rollout is bound by the latency of its chain of stages, and this
+     * evaluates both series in 5 dependent operations instead of Horner's 7 */
+    const vd d2 = d * d, d4 = d2 * d2, d8 = d4 * d4, d3 = d * d2;
+    const vd sn = d + d3 * ((S3 + S5 * d2) + d4 * (S7 + S9 * d2) + d8 * S11);
+    const vd cs = 1.0 + d2 * ((C2 + C4 * d2) + d4 * (C6 + C8 * d2) + d8 * (C10 + C12 * d2));
+    *so = s * cs + c * sn;
+    *co = c * cs - s * sn;
     *d2max = vmax(*d2max, d2);
 }
 
@@ -124,23 +126,26 @@ static inline __attribute__((always_inline)) void vstep(const params_t *p, int i
         return;
     }
     /* rk4 with forward tangents: columns d/dq (Jq0, Jv0), d/dv (Jq1, Jv1), d/dT (Jq2, Jv2) */
-    const double h = p->dt / substeps, h2 = 0.5 * h, h6 = h / 6.0, av = -visc * iM;
+    const double h = p->dt / substeps, h2 = 0.5 * h, h6 = h / 6.0, av = -visc * iM, gs = -sg * iM;
     vd Jq0 = BC(1.0), Jv0 = BC(0.0), Jq1 = BC(0.0), Jv1 = BC(1.0), Jq2 = BC(0.0), Jv2 = BC(0.0);
+    /* acceleration (T - visc v - sg sin q - t0) / M = a0 + av v + gs sin q, written so that
+     * sin q, the last input to arrive, is one FMA from the result */
+    const vd a0 = (T - t0) * iM;
     for (int st = 0; st < substeps; ++st) {
         const vd s1 = s, c1 = c;
-        const vd k1q = v, k1v = (T - visc * v - sg * s1 - t0) * iM;
+        const vd k1q = v, k1v = gs * s1 + (a0 + av * v);
         const vd d2 = h2 * k1q, v2 = v + h2 * k1v;
         vd s2, c2;
         ROT(q, s1, c1, d2, &s2, &c2);
-        const vd k2q = v2, k2v = (T - visc * v2 - sg * s2 - t0) * iM;
+        const vd k2q = v2, k2v = gs * s2 + (a0 + av * v2);
         const vd d3 = h2 * k2q, v3 = v + h2 * k2v;
         vd s3, c3;
         ROT(q, s1, c1, d3, &s3, &c3);
-        const vd k3q = v3, k3v = (T - visc * v3 - sg * s3 - t0) * iM;
+        const vd k3q = v3, k3v = gs * s3 + (a0 + av * v3);
         const vd d4 = h * k3q, v4 = v + h * k3v;
         vd s4, c4;
         ROT(q, s1, c1, d4, &s4, &c4);
-        const vd k4q = v4, k4v = (T - visc * v4 - sg * s4 - t0) * iM;
+        const vd k4q = v4, k4v = gs * s4 + (a0 + av * v4);
         if (a) {
             const vd g1 = (-sg * iM) * c1, g2 = (-sg * iM) * c2, g3 = (-sg * iM) * c3, g4 = (-sg * iM) * c4;
 #define TAN(JQ, JV, ET)                                                                  \
