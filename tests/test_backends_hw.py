@@ -35,6 +35,17 @@ def channel() -> str:
     return f"exotwin-test-{os.getpid()}-{next(_channels)}"
 
 
+def wait_for(condition, timeout_s: float = 5.0) -> bool:
+    """Poll `condition` until it holds or `timeout_s` passes (threads on a loaded CI machine can
+    lag by far more than their nominal period); returns its last value."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            return bool(condition())
+        time.sleep(0.005)
+    return True
+
+
 def hold_policy(target_rad: float = 0.1) -> CallablePolicy:
     """A spring about target (features 18, 19 are the motor angles): keeps a free motor still."""
     return CallablePolicy(lambda f: (3.0 * (target_rad - f[18]), 3.0 * (target_rad - f[19])), name="hold")
@@ -100,8 +111,7 @@ def test_tcp_closed_loop_applies_torque_in_the_twin(bridge) -> None:
                       on_tick=lambda i, o, c: applied.append(bridge.last_applied_nm))  # fmt: skip
     assert report.ticks == 50 and not report.faults
     assert max(a[0] for a in applied) == pytest.approx(1.0, abs=1e-6)  # float32 on the wire
-    time.sleep(0.1)
-    assert bridge.last_applied_nm == (0.0, 0.0)  # zero after the session
+    assert wait_for(lambda: bridge.last_applied_nm == (0.0, 0.0)), "zero after the session"
 
 
 def test_tcp_errors_are_clean() -> None:
@@ -122,7 +132,7 @@ def test_tcp_reconnects_after_a_drop_with_the_fault_latched(bridge) -> None:
         if i > 60:
             seen_after.append(o.motor_age_s < 0.05)
 
-    run_loop(backend, ctl, duration_s=1.0, on_tick=on_tick)
+    run_loop(backend, ctl, duration_s=2.0, on_tick=on_tick)  # reconnection has 1.4 s (back-off 0.05-0.4 s)
     assert ctl.faults and "disconnected" in ctl.faults[0].reason
     assert bridge.sessions == 2 and any(seen_after), "the link came back with fresh data"
 
@@ -147,13 +157,17 @@ def test_can_torque_reaches_the_motor_with_mounting_signs() -> None:
         for _ in range(20):
             backend.command(TorqueCommand(0.5, 0.5))
             time.sleep(0.005)
-        obs = backend.read()
+
+        def flexing() -> bool:
+            backend.command(TorqueCommand(0.5, 0.5))
+            obs = backend.read()
+            return obs.hip_left.velocity_rad_s > 0 and obs.hip_right.velocity_rad_s > 0
+
+        assert wait_for(flexing), "both hips flex under +0.5 N·m"
         left, right = motor.state(1), motor.state(2)
         assert left.torque_nm == pytest.approx(0.5, abs=0.01) and right.torque_nm == pytest.approx(-0.5, abs=0.01)
-        assert obs.hip_left.velocity_rad_s > 0 and obs.hip_right.velocity_rad_s > 0  # both flex
         backend.close()
-        time.sleep(0.05)
-        assert not motor.state(1).motor_mode  # exit motor mode on close
+        assert wait_for(lambda: not motor.state(1).motor_mode), "exit motor mode on close"
         assert motor.state(1).torque_nm == pytest.approx(0.0, abs=0.01)
 
 
@@ -170,7 +184,7 @@ def test_can_refuses_to_start_without_imus_or_motors() -> None:
 
 
 # -- fault injection through the transports -----------------------------------------------------
-def _fault_run(backend, inject, policy=None, ticks: int = 60, at: int = 25, safety=QUICK):
+def _fault_run(backend, inject, policy=None, ticks: int = 100, at: int = 25, safety=QUICK):
     """Run `ticks`, call inject() at tick `at`; return (faults, commands, faulted flags)."""
     ctl = AssistController(policy or hold_policy(), safety)
     cmds: list[TorqueCommand] = []
