@@ -118,7 +118,7 @@ def _estimator_config(args: argparse.Namespace) -> Any:
     from exotwin.estimate import EstimatorConfig
 
     est = {k: v for k, v in (("window", args.window), ("cq", args.cq), ("cv", args.cv), ("cp", args.cp), ("ca", args.ca),
-                             ("integrator", args.integrator)) if v is not None}  # fmt: skip
+                             ("integrator", args.integrator), ("substeps", args.substeps)) if v is not None}  # fmt: skip
     par = {k: v for k, v in (("inertia_kg_m2", args.inertia), ("gravity_nm", args.gravity), ("gravity_sign", args.gravity_sign),
                              ("k1_nms_rad", args.k1), ("t0_nm", args.t0)) if v is not None}  # fmt: skip
     if args.params is not None:
@@ -549,6 +549,7 @@ def _parser() -> argparse.ArgumentParser:
     est.add_argument("--k1", type=float, default=None, help="K1, N·m·s/rad (default 3)")
     est.add_argument("--t0", type=float, default=None, help="T0, N·m (default 0)")
     est.add_argument("--integrator", default=None, help="euler | semi-implicit | rk4 (default rk4)")
+    est.add_argument("--substeps", type=int, default=None, help="RK4 sub-steps per sample (default 2)")
     est.add_argument("--solver", default="fast", help="fast (default) | reference (IPOPT, slow)")
     est.add_argument("--params", default=None, help="a TOML file with [estimator] and [params] tables")
     est.add_argument("--repair", action="store_true", help="resample non-uniform times, drop duplicate times")

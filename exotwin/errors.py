@@ -7,6 +7,7 @@ __all__ = [
     "BackendError",
     "ConfigError",
     "ContractError",
+    "ConvergenceError",
     "ExotwinError",
     "ModelError",
     "RecordingError",
@@ -27,6 +28,10 @@ class ModelError(ExotwinError):
 
 class RecordingError(ExotwinError):
     """A recording cannot be written or read, or lacks a topic the caller needs."""
+
+
+class ConvergenceError(ExotwinError, RuntimeError):
+    """An iterative solver (the torque-label estimator) did not reach its tolerance."""
 
 
 class BackendError(ExotwinError):

@@ -257,6 +257,25 @@ def test_run_loop_overrun_fault_when_paced() -> None:
     assert report.overruns >= 1 and report.late_ms_max > 20
 
 
+def test_run_loop_warms_the_policy_up_before_the_first_paced_tick() -> None:
+    """A policy whose first call is slow (ONNX Runtime's lazy initialisation) must not make the
+    first paced tick an overrun: run_loop warms it up before the backend starts."""
+    import time
+
+    calls: list[int] = []
+
+    def lazy(f: np.ndarray) -> tuple[float, float]:
+        if not calls:
+            time.sleep(0.08)
+        calls.append(1)
+        return (1.0, 1.0)
+
+    ctl = AssistController(CallablePolicy(lazy), FAST)
+    report = run_loop(_sim(), ctl, duration_s=0.3, realtime=True)
+    assert report.faults == [] and report.late_ms_max < 20
+    assert len(calls) == 3 + 30 and ctl.policy.ticks == 30  # warm-up calls, then a fresh history
+
+
 def test_run_loop_rejects_mismatched_rates() -> None:
     with pytest.raises(ConfigError, match="runs at 100 Hz"):
         run_loop(_sim(), AssistController(rate_hz=200), rate_hz=200)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from exotwin.dynamics import INTEGRATORS, ExoParams
-from exotwin.errors import ConfigError
+from exotwin.errors import ConfigError, ConvergenceError
 from exotwin.estimate import EstimatorConfig, estimate_labels
 from exotwin.estimate.fast import solve_windows, window_cost
 from exotwin.estimate.reference import ReferenceSolver
@@ -164,6 +164,15 @@ def test_bad_inputs_get_clear_errors_or_documented_repairs(walks):
         EstimatorConfig(ca=0.0)
     with pytest.raises(ConfigError, match="unknown integrator"):
         EstimatorConfig(integrator="leapfrog")
+    # explicit Euler with M / (C + K1) below half the step: velocity pole 1 - 10 = -9
+    stiff = ExoParams(inertia_kg_m2=0.003)
+    with pytest.raises(ConfigError, match=r"euler discretisation .* unstable .* pole is -9.*rk4 --substeps 4"):
+        estimate_labels(t, q, qd, EstimatorConfig(integrator="euler", params=stiff))
+    # RK4 at 5 ms sub-steps is unstable too (M / K1 = 1 ms); 4 sub-steps of 2.5 ms are not
+    with pytest.raises(ConfigError, match=r"rk4 discretisation .* --substeps 4 or more"):
+        estimate_labels(t, q, qd, EstimatorConfig(params=stiff))
+    for cfg in (EstimatorConfig(params=stiff, substeps=4), EstimatorConfig(params=stiff, integrator="semi-implicit")):
+        assert np.all(np.isfinite(estimate_labels(t, q, qd, cfg).torque_nm))
 
 
 def test_pure_numpy_path_works_without_a_c_compiler(tmp_path):
@@ -213,7 +222,11 @@ def test_mujoco_backed_transition(walks):
     model = estimate_labels(t, q, qd, replace_integrator(cfg))
     rel = np.sqrt(np.mean((smooth.torque_nm - model.torque_nm) ** 2) / np.mean(model.torque_nm**2))
     assert rel < 0.03, f"friction-free MJCF labels must match the simple model's, rel. RMS {rel:.3f}"
-    rough = estimate_labels(t, q, qd, cfg, transition=MujocoTransition(0.01, friction=True), tol_nm=1e-4, max_iter=8)
+    with pytest.raises(ConvergenceError, match="did not converge in 8"):  # never silently
+        estimate_labels(t, q, qd, cfg, transition=MujocoTransition(0.01, friction=True), tol_nm=1e-4, max_iter=8)
+    with pytest.warns(UserWarning, match="not converged in 8"):
+        rough = estimate_labels(t, q, qd, cfg, transition=MujocoTransition(0.01, friction=True), tol_nm=1e-4,
+                                max_iter=8, allow_unconverged=True)  # fmt: skip
     moved = np.sqrt(np.mean((rough.torque_nm - model.torque_nm) ** 2) / np.mean(model.torque_nm**2))
     assert moved > 2 * rel
 
@@ -312,3 +325,51 @@ def test_c_engine_blocks_do_not_change_labels(walks, monkeypatch):
     blocks = estimate_labels(t, q, qd, engine="c")
     assert blocks.windows == whole.windows == len(t) - 25
     np.testing.assert_allclose(blocks.torque_nm, whole.torque_nm, rtol=0, atol=1e-10)
+
+
+def test_c_kernel_equals_numpy_on_random_problems():
+    """Property check over the settings space: random smooth two-hip trajectories, windows,
+    weights, integrators, model parameters and gravity signs; the C kernel (warm-started SIMD
+    lanes, Taylor sin/cos, tail-keeping warm start) gives the numpy solver's labels."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=40, deadline=None, derandomize=True)
+    @given(
+        seed=st.integers(0, 2**31 - 1),
+        L=st.integers(1, 40),
+        integrator=st.sampled_from(INTEGRATORS),
+        substeps=st.integers(1, 4),
+        sign=st.sampled_from([1.0, -1.0]),
+        cq=st.floats(0.0, 100.0),
+        cv=st.floats(0.0, 10.0),
+        cp=st.floats(0.0, 100.0),
+        ca=st.floats(0.01, 10.0),
+        inertia=st.floats(0.005, 0.05),
+        k1=st.floats(0.0, 6.0),
+        t0=st.floats(-1.0, 1.0),
+    )
+    def check(seed, L, integrator, substeps, sign, cq, cv, cp, ca, inertia, k1, t0):
+        rng = np.random.default_rng(seed)
+        n = L + int(rng.integers(1, 60))
+        t = np.arange(n) * 0.01
+        f = rng.uniform(0.5, 2.0, 2)
+        amp = rng.uniform(0.1, 0.8, 2)
+        phase = rng.uniform(0, 2 * np.pi, 2)
+        q = amp * np.sin(2 * np.pi * f * t[:, None] + phase) + rng.normal(0, 0.002, (n, 2))
+        qd = amp * 2 * np.pi * f * np.cos(2 * np.pi * f * t[:, None] + phase) + rng.normal(0, 0.05, (n, 2))
+        params = ExoParams(inertia_kg_m2=inertia, k1_nms_rad=k1, t0_nm=t0, gravity_sign=sign)
+        cfg = EstimatorConfig(window=L, integrator=integrator, substeps=substeps, cq=cq, cv=cv, cp=cp, ca=ca,
+                              params=params)  # fmt: skip
+        try:
+            c = estimate_labels(t, q, qd, cfg, engine="c").torque_nm
+        except ConfigError as exc:  # an unstable discretisation is refused, by both engines
+            assert "unstable" in str(exc)
+            with pytest.raises(ConfigError, match="unstable"):
+                _numpy_labels(t, q, qd, cfg)
+            return
+        ref = _numpy_labels(t, q, qd, cfg)
+        scale = max(1.0, float(np.max(np.abs(ref))))
+        np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9 * scale)
+
+    check()

@@ -16,7 +16,7 @@ import numpy as np
 from exotwin.control.policy import Policy, ZeroPolicy
 from exotwin.control.safety import Fault, FaultRecord, SafetyConfig, SafetyMonitor, SafetyStatus
 from exotwin.errors import ConfigError
-from exotwin.types import Observation, TorqueCommand
+from exotwin.types import N_FEATURES, Observation, TorqueCommand
 
 __all__ = ["AssistController", "TickInfo"]
 
@@ -95,6 +95,15 @@ class AssistController:
         self.policy.reset()
         self.monitor.reset()
         self.last = None
+
+    def warm_up(self, ticks: int = 3) -> None:
+        """Run the policy on zero features `ticks` times, then empty its history: lazy
+        initialisation (ONNX Runtime's first run, allocations) happens here, not in the first
+        paced tick, where it would be an overrun."""
+        zeros = np.zeros(N_FEATURES)
+        for _ in range(ticks):
+            self.policy.step(zeros)
+        self.policy.reset()
 
     def reset_faults(self) -> None:
         """Clear a latched fault (operator action); the policy's history restarts (it missed

@@ -188,6 +188,7 @@ def run_loop(
     try:
         with _sigterm_raises():
             try:
+                controller.warm_up()  # before the backend's clock starts
                 obs = backend.reset(seed)
                 controller.reset()
                 t_first = t_last = obs.time_s

@@ -212,6 +212,20 @@ static __attribute__((noinline)) vd rollout_slow(const params_t *p, int L, vd q0
     return rollout_(p, p->integrator, p->integrator == 2 ? p->substeps : 1, 1, L, q0, v0, s0, c0, w, &unused);
 }
 
+/* A bound on the rounding noise of rollout's cost: e = yhat - y cancels, so each term w e^2
+ * carries about 2 w |e| eps (|y| + |e|) times the rounding grown over k steps. Near the optimum a
+ * good Gauss-Newton step can lower the cost by less than this; the line search must not take
+ * that for a rise. */
+static vd cost_noise(const params_t *p, int L, const lanes_t *w) {
+    vd acc = BC(0.0);
+    for (int k = 0; k < L; ++k) {
+        const double wq = (k < L - 1) ? p->cq : p->cp, wv = (k < L - 1) ? p->cv : p->cp;
+        const vd a0 = vabs(w->EQ[k]), a1 = vabs(w->EV[k]);
+        acc += (double)(k + 2) * (wq * a0 * (vabs(w->RQ[k]) + a0) + wv * a1 * (vabs(w->RV[k]) + a1));
+    }
+    return (8.0 * 2.220446049250313e-16) * acc;
+}
+
 /* the rollout: the fast path, redone with libm where some angle increment was too large for it */
 static vd rollout(const params_t *p, int L, vd q0, vd v0, vd s0, vd c0, lanes_t *w) {
     vd d2max = BC(0.0);
@@ -266,8 +280,8 @@ static void *lanes_alloc(size_t n) {
 }
 
 /* Labels of a uniform series. q, v: (N, 2) row-major [left, right]. labels: (N - L, 2).
- * pr: M, visc, sg, t0, dt, cq, cv, cp, ca. A window stops when its Gauss-Newton step, or the
- * next step predicted from the linear convergence rate (step^2 / previous step), is below tol.
+ * pr: M, visc, sg, t0, dt, cq, cv, cp, ca. A window stops when its predicted distance to the
+ * optimum is below tol / 10 (see the stopping rule in the loop).
  * Returns the total Gauss-Newton steps, or -1 on an allocation failure, or -(2 + t) if window
  * t did not converge in max_iter steps. */
 long exo_label_series(long N, int L, const double *q, const double *v, double *labels, const double *pr,
@@ -281,10 +295,10 @@ long exo_label_series(long N, int L, const double *q, const double *v, double *l
                  buf + 8 * L, buf + 12 * L, buf + 14 * L, buf + 15 * L, buf + 16 * L};
     const int nchunk = EXO_W / 2;
     long t_cur[EXO_W], t_end[EXO_W];
-    int hip[EXO_W] = {0}, it[EXO_W] = {0}, ls[EXO_W] = {0}, fresh[EXO_W] = {0}, alpha1[EXO_W] = {0},
+    int hip[EXO_W] = {0}, it[EXO_W] = {0}, ls[EXO_W] = {0}, fresh[EXO_W] = {0}, nfull[EXO_W] = {0},
         alive[EXO_W] = {0};
-    double prev[EXO_W] = {0};
-    vd Q0 = BC(0.0), V0 = BC(0.0), S0 = BC(0.0), C0 = BC(1.0), COST = BC(0.0), ALPHA = BC(1.0);
+    double prev[EXO_W] = {0}, rprev[EXO_W] = {0};
+    vd Q0 = BC(0.0), V0 = BC(0.0), S0 = BC(0.0), C0 = BC(1.0), COST = BC(0.0), NOISE = BC(0.0), ALPHA = BC(1.0);
     long total = 0;
     int n_alive = 0;
 
@@ -299,7 +313,8 @@ long exo_label_series(long N, int L, const double *q, const double *v, double *l
             w.RQ[k][j] = q[2 * (t_ + k + 1) + h_]; w.RV[k][j] = v[2 * (t_ + k + 1) + h_];           \
             w.TT[k][j] = w.T[k][j];                                                                 \
         }                                                                                           \
-        it[j] = 0; ls[j] = 0; fresh[j] = 1; alpha1[j] = 0; prev[j] = INFINITY; ALPHA[j] = 1.0;      \
+        it[j] = 0; ls[j] = 0; fresh[j] = 1; nfull[j] = 0; prev[j] = INFINITY; rprev[j] = INFINITY;  \
+        ALPHA[j] = 1.0;                                                                             \
     } while (0)
 
     for (int j = 0; j < EXO_W; ++j) {
@@ -320,26 +335,37 @@ long exo_label_series(long N, int L, const double *q, const double *v, double *l
     }
 
     while (n_alive > 0) {
-        const vd cost = rollout(&p, L, Q0, V0, S0, C0, &w);
-        /* accept where fresh, where the cost did not rise, or after 30 halvings */
+        const vd cost = rollout(&p, L, Q0, V0, S0, C0, &w), noise = cost_noise(&p, L, &w);
+        /* accept where fresh, where the cost did not rise beyond its rounding noise, or after 30
+         * halvings */
         vl acc;
         for (int j = 0; j < EXO_W; ++j)
-            acc[j] = (fresh[j] || ls[j] >= 30 || !(cost[j] > COST[j] * (1.0 + 1e-14) + 1e-300)) ? -1 : 0;
+            acc[j] = (fresh[j] || ls[j] >= 30 || !(cost[j] > COST[j] * (1.0 + 1e-14) + NOISE[j] + noise[j] + 1e-300))
+                         ? -1 : 0;
         for (int k = 0; k < L; ++k) w.T[k] = vsel(acc, w.TT[k], w.T[k]);
         COST = vsel(acc, cost, COST);
+        NOISE = vsel(acc, noise, NOISE);
         const vd smax = riccati(&p, L, &w);
         vl cont = {0}, rej = {0};
         for (int j = 0; j < EXO_W; ++j) {
             if (!alive[j]) continue;
             if (!acc[j]) { rej[j] = -1; ALPHA[j] *= 0.5; ++ls[j]; continue; }
-            if (!fresh[j]) { /* the step just accepted */
-                alpha1[j] = (ALPHA[j] == 1.0);
-            }
+            if (!fresh[j]) nfull[j] = (ALPHA[j] == 1.0) ? nfull[j] + 1 : 0; /* the step just accepted */
             ++it[j];
             const double s = smax[j];
-            const int done = s < tol || (it[j] > 1 && alpha1[j] && s < prev[j] && s * s < 0.1 * tol * prev[j]);
+            /* stopping rule: Gauss-Newton converges linearly; with rho the larger of the last two
+             * step ratios (after two full steps), the distance to the optimum after this step is
+             * about s rho / (1 - rho): stop when that is below tol / 10. Also stop on a first step
+             * below tol / 10 (an exact warm start), a step below tol / 1000, or a step below
+             * 10 tol that no longer shrinks (rho >= 0.5) or follows a halved one: the rounding
+             * floor, where the cost's rounding noise stalls the line search. */
+            const double r = s / prev[j], rho = r > rprev[j] ? r : rprev[j];
+            const int done = (it[j] == 1 && s < 0.1 * tol) || s < 1e-3 * tol ||
+                             (nfull[j] >= 2 && rho < 1.0 && s * rho < 0.1 * tol * (1.0 - rho)) ||
+                             (it[j] > 1 && s < 10.0 * tol && (nfull[j] == 0 || (nfull[j] >= 2 && rho >= 0.5)));
             if (!done) {
                 if (it[j] >= max_iter) { free(buf); return -(2 + t_cur[j]); }
+                rprev[j] = nfull[j] >= 1 ? r : INFINITY;
                 cont[j] = -1;
                 fresh[j] = 0;
                 ls[j] = 0;

@@ -17,14 +17,16 @@ Labels exist for t = 0 .. N - L - 1 of each segment (N samples): `LabelResult.ti
 
 from __future__ import annotations
 
+import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
-from exotwin.errors import ConfigError
+from exotwin.errors import ConfigError, ConvergenceError
 from exotwin.estimate.config import EstimatorConfig
 from exotwin.estimate.fast import Transition, solve_windows
 
@@ -65,6 +67,25 @@ class LabelResult:
 
 C_BLOCK = 200_000
 """Windows per call of the C kernel (the progress bar advances per call)."""
+
+
+def _check_stable(cfg: EstimatorConfig, dt: float) -> None:
+    """Refuse a discretisation that is unstable where the model is not: with |velocity pole| > 1
+    the rollout grows like |pole|^L, the window problems are ill-conditioned and labels would be
+    garbage (e.g. explicit Euler with M / (C + K1) < dt / 2)."""
+    from exotwin.dynamics import discrete_velocity_pole
+
+    p = cfg.params
+    pole = discrete_velocity_pole(p, dt, cfg.integrator, cfg.substeps)
+    if abs(pole) > 1.0 + 1e-12:
+        tau = p.inertia_kg_m2 / p.viscous_nms_rad if p.viscous_nms_rad > 0 else math.inf
+        n = next((n for n in range(1, 1025) if abs(discrete_velocity_pole(p, dt, "rk4", n)) <= 1.0), 1024)
+        fix = f"--substeps {n} or more" if cfg.integrator == "rk4" else f"--integrator rk4 --substeps {n}"
+        raise ConfigError(
+            f"the {cfg.integrator} discretisation of this model is unstable at a {dt * 1e3:.3g} ms step: its velocity "
+            f"pole is {pole:.3g} (|pole| > 1), while the model's velocity decays with time constant M / (C + K1) = "
+            f"{tau * 1e3:.3g} ms; choose {fix}, or --integrator semi-implicit"
+        )
 
 
 def derive_velocity(time_s: FloatArray, angle_rad: FloatArray) -> FloatArray:
@@ -154,6 +175,7 @@ def estimate_labels(
     transition: Transition | None = None,
     tol_nm: float = 1e-12,
     max_iter: int = 50,
+    allow_unconverged: bool = False,
 ) -> LabelResult:
     """Torque labels of a motor log by sliding-window optimisation (paper Eq. 6).
 
@@ -172,13 +194,18 @@ def estimate_labels(
             `exotwin.estimate.mujoco_f.MujocoTransition` (the MJCF itself).
         tol_nm, max_iter: the fast solver's stopping rule (a finite-difference transition
             cannot reach the default 1e-12 N·m; use about 1e-6).
+        allow_unconverged: numpy engine only: return the labels of windows that did not meet
+            `tol_nm` in `max_iter` iterations, with a warning, instead of raising
+            ConvergenceError (for comparisons with non-smooth models such as the MJCF with
+            friction).
 
     Returns:
         LabelResult with one label per window start.
 
     Raises:
         ConfigError: bad shapes, degrees, non-uniform or duplicate times without `repair`,
-            a log shorter than one window.
+            a log shorter than one window, a discretisation unstable at the log's step.
+        ConvergenceError: a window did not meet `tol_nm` in `max_iter` iterations.
     """
     cfg = config or EstimatorConfig()
     if solver not in SOLVERS:
@@ -199,6 +226,7 @@ def estimate_labels(
             )
         used = "c" if (engine == "c" or (engine == "auto" and c_ok)) else "numpy"
     t, q, qd, dt = _prepare(time_s, angle_rad, velocity_rad_s, repair)
+    _check_stable(cfg, dt)
     L = cfg.window
     finite = np.all(np.isfinite(q), axis=1) & (np.all(np.isfinite(qd), axis=1) if qd is not None else True)
     segs = [(a, b) for a, b in _segments(finite) if b - a >= L + 1]
@@ -241,7 +269,19 @@ def estimate_labels(
                     chunk = view[i : i + batch]  # (m, hip, state, L+1)
                     m = chunk.shape[0]
                     ref = np.ascontiguousarray(chunk.transpose(1, 0, 3, 2)).reshape(2 * m, L + 1, 2)
-                    T, _ = solve_windows(cfg, dt, ref, tol_nm=tol_nm, max_iter=max_iter, transition=transition)
+                    T, info = solve_windows(cfg, dt, ref, tol_nm=tol_nm, max_iter=max_iter, transition=transition)
+                    if not info.converged and allow_unconverged:
+                        warnings.warn(
+                            f"windows {a + i}..{a + i + m - 1}: not converged in {max_iter} Gauss-Newton iterations "
+                            f"(last step {info.max_step_nm:.2g} N·m); labels returned as they are",
+                            stacklevel=2,
+                        )
+                    elif not info.converged:
+                        raise ConvergenceError(
+                            f"windows {a + i}..{a + i + m - 1} did not converge in {max_iter} Gauss-Newton iterations "
+                            f"(last step {info.max_step_nm:.2g} N·m); the reference solver (--solver reference, "
+                            "IPOPT) solves every window on its own"
+                        )
                     out[i : i + m] = T[:, 0].reshape(2, m).T
                     bar.update(m)
             times.append(t[a : a + n_win])

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from exotwin.errors import ConvergenceError
 from exotwin.estimate.config import EstimatorConfig
 
 __all__ = ["available", "label_series", "lanes", "step"]
@@ -132,9 +133,10 @@ def label_series(
     cfg: EstimatorConfig, dt: float, q: FloatArray, v: FloatArray, tol_nm: float = 1e-12, max_iter: int = 100
 ) -> tuple[FloatArray, int]:
     """Labels (N - L, 2) of a uniform, finite series q, v (N, 2); returns them and the total
-    Gauss-Newton steps. A window stops when its step, or the next step predicted from the
-    linear convergence rate (step^2 / previous step), is below `tol_nm` (resp. `tol_nm` / 10).
-    Raises RuntimeError if the kernel is unavailable or a window fails."""
+    Gauss-Newton steps. A window stops when its predicted distance to the optimum, s rho /
+    (1 - rho) from its step s and the larger rho of its last two step ratios, is below
+    `tol_nm` / 10.
+    Raises RuntimeError if the kernel is unavailable, ConvergenceError if a window fails."""
     lib = _load()
     if lib is None:
         raise RuntimeError("the C kernel is not available")
@@ -148,7 +150,10 @@ def label_series(
     if total == -1:
         raise MemoryError("the C kernel could not allocate its work space")
     if total < -1:
-        raise RuntimeError(f"window {-total - 2} did not converge in {max_iter} Gauss-Newton iterations")
+        raise ConvergenceError(
+            f"window {-total - 2} did not converge in {max_iter} Gauss-Newton iterations; the reference solver "
+            "(--solver reference, IPOPT) solves every window on its own"
+        )
     return out, int(total)
 
 

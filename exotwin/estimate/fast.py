@@ -4,8 +4,8 @@ Each window of each hip is a tiny optimal control problem (2 states, 1 input, L 
 Gauss-Newton iteration linearises the rollout yhat_k = f(yhat_{k-1}, T_k) around the current
 torques (exact Jacobians A_k, B_k from `exotwin.dynamics`) and solves the resulting LQ problem
 exactly by a backward Riccati pass and a forward pass; a step is accepted when it lowers the
-window's cost (halving it otherwise). Iterations stop when every window's step is below
-`tol_nm`. The 2x2 algebra is written out elementwise so that numpy works on flat arrays of all
+window's cost (halving it otherwise). A window stops when its predicted distance to the optimum
+(from the linear convergence rate of its last full steps) is below `tol_nm` / 10. The 2x2 algebra is written out elementwise so that numpy works on flat arrays of all
 windows at once. At the optimum the gradient of Eq. 6 is zero, so the labels equal the reference
 (IPOPT) solver's to its tolerance.
 """
@@ -69,6 +69,15 @@ def _rollout(
     return X, As, Bs
 
 
+def _cost_noise(wq: FloatArray, wv: FloatArray, e: FloatArray, r: FloatArray) -> FloatArray:
+    """A bound on the rounding noise of the window cost (the C kernel's `cost_noise`): each term
+    w e^2, with e = yhat - y cancelling, carries about 2 w |e| eps (|y| + |e|), grown over k steps."""
+    k = np.arange(2, e.shape[1] + 2)
+    a0, a1 = np.abs(e[..., 0]), np.abs(e[..., 1])
+    acc = (k * (wq * a0 * (np.abs(r[..., 0]) + a0) + wv * a1 * (np.abs(r[..., 1]) + a1))).sum(axis=1)
+    return 8.0 * np.finfo(float).eps * acc
+
+
 def window_cost(
     cfg: EstimatorConfig, dt: float, ref: FloatArray, T: FloatArray, transition: Transition | None = None
 ) -> FloatArray:
@@ -105,7 +114,7 @@ def solve_windows(
         dt: sample period, s.
         ref: (B, L+1, 2) measured [q, qd] of each window (rad, rad/s).
         T0: (B, L) first guess (default: inverse dynamics of the measurement).
-        tol_nm: stop when every window's Gauss-Newton step is below this, N·m.
+        tol_nm: a window stops when its predicted distance to the optimum is below tol_nm / 10, N·m.
         max_iter: iteration cap.
         transition: another model f with Jacobians (e.g. MujocoTransition); default: the
             configured exotwin.dynamics model.
@@ -124,12 +133,16 @@ def solve_windows(
     X, As, Bs = _rollout(cfg, dt, x0, T, jac=True, transition=transition)
     e = X - r
     cost = (wq * e[..., 0] ** 2 + wv * e[..., 1] ** 2).sum(axis=1) + ca * (T**2).sum(axis=1)
+    noise = _cost_noise(wq, wv, e, r)
     active = np.ones(nb, dtype=bool)
     kff = np.empty((nb, L))
     K0 = np.empty((nb, L))
     K1 = np.empty((nb, L))
     it, max_step = 0, np.inf
-    for it in range(1, max_iter + 1):  # noqa: B007 - `it` is reported
+    prev = np.full(nb, np.inf)  # the last full step, N·m
+    rprev = np.full(nb, np.inf)  # the ratio of the last two full steps
+    nfull = np.zeros(nb, dtype=int)  # consecutive steps taken in full
+    for it in range(1, max_iter + 1):
         assert As is not None and Bs is not None
         # backward Riccati pass; P = [[p00, p01], [p01, p11]], p = (g0, g1)
         p00, p01, p11 = np.full(nb, wq[-1]), np.zeros(nb), np.full(nb, wv[-1])
@@ -171,6 +184,27 @@ def solve_windows(
             a00, a01, a10, a11 = As[:, k, 0, 0], As[:, k, 0, 1], As[:, k, 1, 0], As[:, k, 1, 1]
             b0, b1 = Bs[:, k, 0], Bs[:, k, 1]
             d0, d1 = a00 * d0 + a01 * d1 + b0 * u, a10 * d0 + a11 * d1 + b1 * u
+        # stopping rule (the C kernel's): Gauss-Newton converges linearly; with rho the larger of
+        # the last two ratios of full steps, the distance to the optimum after this step is about
+        # s rho / (1 - rho); stop when that is below tol / 10 (or on a first step below tol / 10,
+        # a step below tol / 1000, or a step below 10 tol that no longer shrinks or follows a
+        # halved one: the rounding floor). A converged window takes its step without a cost
+        # check: judging by the step actually taken would let the line search fake convergence
+        # (near the optimum the cost's rounding noise, from the cancellation in e = yhat - y, can
+        # exceed a good step's decrease and halve it away).
+        steps = np.max(np.abs(du), axis=1) if nb else np.zeros(0)
+        with np.errstate(divide="ignore", invalid="ignore"):  # inf / inf, 0 * inf: not yet known
+            ratio = steps / prev
+            rho = np.maximum(ratio, rprev)
+            below = steps < 10.0 * tol_nm
+            done = (
+                ((it == 1) & (steps < 0.1 * tol_nm))
+                | (steps < 1e-3 * tol_nm)
+                | ((nfull >= 2) & (rho < 1.0) & (steps * rho < 0.1 * tol_nm * (1.0 - rho)))
+                | ((it > 1) & below & ((nfull == 0) | ((nfull >= 2) & (rho >= 0.5))))  # the rounding floor
+            )
+        rprev = np.where(nfull >= 1, ratio, np.inf)
+        prev = steps
         # accept the full step where it lowers the cost, else halve (up to 30 times)
         alpha = np.ones(nb)
         for _ in range(30):
@@ -178,19 +212,20 @@ def solve_windows(
             Xn, An, Bn = _rollout(cfg, dt, x0, Tn, jac=True, transition=transition)
             en = Xn - r
             cn = (wq * en[..., 0] ** 2 + wv * en[..., 1] ** 2).sum(axis=1) + ca * (Tn**2).sum(axis=1)
-            worse = cn > cost * (1.0 + 1e-14) + 1e-300
+            nn = _cost_noise(wq, wv, en, r)
+            worse = (cn > cost * (1.0 + 1e-14) + noise + nn + 1e-300) & ~done
             if not np.any(worse):
                 break
             alpha = np.where(worse, 0.5 * alpha, alpha)
-        steps = np.max(np.abs(alpha[:, None] * du), axis=1) if nb else np.zeros(0)
+        nfull = np.where(alpha == 1.0, nfull + 1, 0)
         # windows that have converged keep their torques: each window's result then depends on
         # its own data only, never on which other windows share its batch
         keep = ~active
-        Tn[keep], Xn[keep], en[keep], cn[keep] = T[keep], X[keep], e[keep], cost[keep]
+        Tn[keep], Xn[keep], en[keep], cn[keep], nn[keep] = T[keep], X[keep], e[keep], cost[keep], noise[keep]
         An[keep], Bn[keep] = As[keep], Bs[keep]
-        T, X, As, Bs, e, cost = Tn, Xn, An, Bn, en, cn
+        T, X, As, Bs, e, cost, noise = Tn, Xn, An, Bn, en, cn, nn
         max_step = float(np.max(np.where(active, steps, 0.0))) if nb else 0.0
-        active = active & (steps >= tol_nm)
+        active = active & ~done
         if not np.any(active):
             break
     return T, SolveInfo(it, max_step, not np.any(active))
