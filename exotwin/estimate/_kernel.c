@@ -7,13 +7,14 @@
  * GCC/Clang vector extensions (compiled to AVX-512, AVX2, SSE2 or NEON, whatever the machine has):
  *
  *   sweep: rollout of each lane's trial torques with forward tangents (A_k, B_k)
- *          -> accept the trial where the cost did not rise (else halve the step and retry)
+ *          -> accept the trial where the cost did not rise beyond its rounding noise (else
+ *             halve the step and retry)
  *          -> backward Riccati pass + forward pass: the Gauss-Newton step du
  *          -> a lane whose step is converged writes its label T_1 + du_1 and loads its next
  *             window; the others try T + du in the next sweep.
  *
- * A window thus costs one rollout per Gauss-Newton step: the converged step (below the
- * tolerance) is taken without rolling it out. sin and cos of the predicted angle are carried
+ * A window thus costs one rollout per Gauss-Newton step: the converged step (see the stopping
+ * rule in exo_label_series) is taken without rolling it out. sin and cos of the predicted angle are carried
  * along the rollout by the angle-addition formulas with Taylor series of the small increments,
  * from one libm sin/cos of the window's initial angle; a rollout in which some increment reached
  * SHIFT_MAX (0.2 rad: a speed above 40 rad/s) is redone with libm.

@@ -226,7 +226,8 @@ def estimate_labels(
             )
         used = "c" if (engine == "c" or (engine == "auto" and c_ok)) else "numpy"
     t, q, qd, dt = _prepare(time_s, angle_rad, velocity_rad_s, repair)
-    _check_stable(cfg, dt)
+    if transition is None:  # a given transition brings its own discretisation
+        _check_stable(cfg, dt)
     L = cfg.window
     finite = np.all(np.isfinite(q), axis=1) & (np.all(np.isfinite(qd), axis=1) if qd is not None else True)
     segs = [(a, b) for a, b in _segments(finite) if b - a >= L + 1]
@@ -258,7 +259,13 @@ def estimate_labels(
                 for i in range(0, n_win, C_BLOCK):
                     m = min(C_BLOCK, n_win - i)
                     out[i : i + m], _ = ckernel.label_series(
-                        cfg, dt, qs[i : i + m + L], vs[i : i + m + L], tol_nm=tol_nm, max_iter=max(max_iter, 100)
+                        cfg,
+                        dt,
+                        qs[i : i + m + L],
+                        vs[i : i + m + L],
+                        tol_nm=tol_nm,
+                        max_iter=max(max_iter, 100),
+                        first_window=a + i,
                     )
                     bar.update(m)
             else:

@@ -130,12 +130,19 @@ def _params(cfg: EstimatorConfig, dt: float) -> FloatArray:
 
 
 def label_series(
-    cfg: EstimatorConfig, dt: float, q: FloatArray, v: FloatArray, tol_nm: float = 1e-12, max_iter: int = 100
+    cfg: EstimatorConfig,
+    dt: float,
+    q: FloatArray,
+    v: FloatArray,
+    tol_nm: float = 1e-12,
+    max_iter: int = 100,
+    first_window: int = 0,
 ) -> tuple[FloatArray, int]:
     """Labels (N - L, 2) of a uniform, finite series q, v (N, 2); returns them and the total
     Gauss-Newton steps. A window stops when its predicted distance to the optimum, s rho /
     (1 - rho) from its step s and the larger rho of its last two step ratios, is below
-    `tol_nm` / 10.
+    `tol_nm` / 10. `first_window`: the index of this series' first window in the caller's log
+    (for error messages).
     Raises RuntimeError if the kernel is unavailable, ConvergenceError if a window fails."""
     lib = _load()
     if lib is None:
@@ -151,7 +158,7 @@ def label_series(
         raise MemoryError("the C kernel could not allocate its work space")
     if total < -1:
         raise ConvergenceError(
-            f"window {-total - 2} did not converge in {max_iter} Gauss-Newton iterations; the reference solver "
+            f"window {first_window - total - 2} did not converge in {max_iter} Gauss-Newton iterations; the reference solver "
             "(--solver reference, IPOPT) solves every window on its own"
         )
     return out, int(total)

@@ -205,7 +205,8 @@ def solve_windows(
             )
         rprev = np.where(nfull >= 1, ratio, np.inf)
         prev = steps
-        # accept the full step where it lowers the cost, else halve (up to 30 times)
+        # accept the full step where the cost does not rise beyond its rounding noise, else
+        # halve (up to 30 times)
         alpha = np.ones(nb)
         for _ in range(30):
             Tn = T + alpha[:, None] * du
