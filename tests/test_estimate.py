@@ -373,3 +373,33 @@ def test_c_kernel_equals_numpy_on_random_problems():
         np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9 * scale)
 
     check()
+
+
+@pytest.mark.parametrize(
+    ("status", "perturb", "ok"),
+    [
+        ("Search_Direction_Becomes_Too_Small", 0.0, True),  # IPOPT at double precision's limit
+        ("Search_Direction_Becomes_Too_Small", 1e-3, False),  # the same status away from the optimum
+        ("Maximum_Iterations_Exceeded", 0.0, False),
+    ],
+)
+def test_reference_solver_accepts_only_a_vanishing_gradient(walks, monkeypatch, status, perturb, ok):
+    from exotwin.errors import ConvergenceError
+
+    cfg = EstimatorConfig(window=10)
+    tr = walks[1.0]
+    q, qd = tr.motor_angle_rad[300:315], tr.motor_velocity_rad_s[300:315]
+    rs = ReferenceSolver(cfg, 0.01)
+    truth = rs.solve_series(q, qd)
+    real = rs.solve_window
+
+    def ended_early(p, x0=None):
+        T, stats = real(p, x0)
+        return T + perturb, {**stats, "success": False, "return_status": status}
+
+    monkeypatch.setattr(rs, "solve_window", ended_early)
+    if ok:
+        np.testing.assert_array_equal(rs.solve_series(q, qd), truth)
+    else:
+        with pytest.raises(ConvergenceError, match=f"IPOPT failed on window 0: {status}"):
+            rs.solve_series(q, qd)

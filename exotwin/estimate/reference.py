@@ -14,11 +14,16 @@ import numpy as np
 import numpy.typing as npt
 
 from exotwin.dynamics import casadi_step
+from exotwin.errors import ConvergenceError
 from exotwin.estimate.config import EstimatorConfig
 
-__all__ = ["ReferenceSolver"]
+__all__ = ["KKT_TOL", "ReferenceSolver"]
 
 FloatArray = npt.NDArray[np.float64]
+KKT_TOL = 1e-9
+"""Largest gradient of Eq. 6 (N·m-scaled cost per N·m) at which an IPOPT result that ended on a
+precision-limit status is accepted as the optimum."""
+_NEAR_OPTIMAL = ("Search_Direction_Becomes_Too_Small", "Solved_To_Acceptable_Level")
 
 
 class ReferenceSolver:
@@ -79,9 +84,18 @@ class ReferenceSolver:
         for t in range(n - L):
             left = np.stack([q[t : t + L + 1, 0], qd[t : t + L + 1, 0]], axis=1)
             right = np.stack([q[t : t + L + 1, 1], qd[t : t + L + 1, 1]], axis=1)
-            T, stats = self.solve_window(self.pack(left, right), x0)
+            p = self.pack(left, right)
+            T, stats = self.solve_window(p, x0)
             if not stats["success"]:
-                raise RuntimeError(f"IPOPT failed on window {t}: {stats['return_status']}")
+                # at tol 1e-13 IPOPT can end on "search direction too small" at a point that is
+                # optimal to double precision: accept it where the gradient (the whole KKT
+                # condition of this unconstrained problem) vanishes
+                grad = float(np.max(np.abs(self.gradient(T.reshape(-1, order="F"), p).full())))
+                if stats["return_status"] not in _NEAR_OPTIMAL or not grad <= KKT_TOL:
+                    raise ConvergenceError(
+                        f"IPOPT failed on window {t}: {stats['return_status']} (largest gradient {grad:.2g}); "
+                        "check the weights and the model parameters"
+                    )
             out[t] = T[:, 0]
             shifted = np.concatenate([T[:, 1:], T[:, -1:]], axis=1)  # warm start: shift by one
             x0 = shifted.reshape(-1, order="F")
