@@ -222,8 +222,9 @@ def test_mujoco_backed_transition(walks):
     model = estimate_labels(t, q, qd, replace_integrator(cfg))
     rel = np.sqrt(np.mean((smooth.torque_nm - model.torque_nm) ** 2) / np.mean(model.torque_nm**2))
     assert rel < 0.03, f"friction-free MJCF labels must match the simple model's, rel. RMS {rel:.3f}"
-    with pytest.raises(ConvergenceError, match="did not converge in 8"):  # never silently
-        estimate_labels(t, q, qd, cfg, transition=MujocoTransition(0.01, friction=True), tol_nm=1e-4, max_iter=8)
+    with pytest.raises(ConvergenceError, match="did not converge in 2"):  # never silently
+        estimate_labels(t[:13], q[:13], qd[:13], cfg, transition=MujocoTransition(0.01, friction=True), tol_nm=1e-4,
+                        max_iter=2)  # fmt: skip
     with pytest.warns(UserWarning, match="not converged in 8"):
         rough = estimate_labels(t, q, qd, cfg, transition=MujocoTransition(0.01, friction=True), tol_nm=1e-4,
                                 max_iter=8, allow_unconverged=True)  # fmt: skip
