@@ -255,15 +255,17 @@ def test_c_kernel_lanes_on_short_series(walks, n_windows):
     np.testing.assert_allclose(c, _numpy_labels(t, q, qd, cfg), rtol=0, atol=1e-10)
 
 
+@pytest.mark.parametrize("fast_speed", [30.0, 300.0])
 @pytest.mark.parametrize("integrator", INTEGRATORS)
-def test_c_kernel_fast_sin_and_libm_fallback_agree_with_numpy(integrator):
-    """The C rollout carries sin/cos by angle addition for small increments and redoes a
-    rollout with libm when an increment reaches 0.2 rad (a speed above 40 rad/s at RK4's 5 ms
-    sub-step): a swing at 300 rad/s takes the fallback (where the series would be off by 1e-4);
-    both give numpy's labels."""
+def test_c_kernel_fast_sin_and_libm_fallback_agree_with_numpy(integrator, fast_speed):
+    """The C rollout carries sin/cos by angle addition with short series for increments below
+    0.12 rad, longer ones below 0.2 rad, and redoes a rollout with libm above (at RK4's 5 ms
+    sub-step: 24 and 40 rad/s): a swing at 30 rad/s takes the longer series with RK4 (libm with
+    Euler's 10 ms), one at 300 rad/s libm (where the series would be off by 1e-4); all give
+    numpy's labels."""
     cfg = EstimatorConfig(window=12, integrator=integrator)
     t = np.arange(160) * 0.01
-    speed = np.where(t < 0.8, 3.0, 300.0)  # slow, then far beyond a hip's speed
+    speed = np.where(t < 0.8, 3.0, fast_speed)  # slow, then far beyond a hip's speed
     q = np.stack([0.4 * np.sin(speed * t / 0.4), 0.3 * np.cos(speed * t / 0.3)], axis=1)
     qd = np.stack([speed * np.cos(speed * t / 0.4), -speed * np.sin(speed * t / 0.3)], axis=1)
     c = estimate_labels(t, q, qd, cfg, engine="c", repair=False).torque_nm

@@ -17,7 +17,8 @@
  * rule in exo_label_series) is taken without rolling it out. sin and cos of the predicted angle are carried
  * along the rollout by the angle-addition formulas with Taylor series of the small increments,
  * from one libm sin/cos of the window's initial angle; a rollout in which some increment reached
- * SHIFT_MAX (0.2 rad: a speed above 40 rad/s) is redone with libm.
+ * SHIFT_SHORT (0.12 rad: 24 rad/s at 5 ms) is redone with longer series, one in which some
+ * increment reached SHIFT_MAX (0.2 rad: 40 rad/s) with libm.
  *
  * The model and its Jacobians mirror exotwin/dynamics.py (tests compare this C, numpy and
  * CasADi). Compiled on first use by exotwin/estimate/ckernel.py; the pure-numpy solver in
@@ -47,6 +48,9 @@ typedef long long vl __attribute__((vector_size(8 * EXO_W)));
 #ifndef SHIFT_MAX
 #define SHIFT_MAX 0.2
 #endif
+#ifndef SHIFT_SHORT
+#define SHIFT_SHORT 0.12
+#endif
 #ifndef TAIL_M
 #define TAIL_M 2
 #endif
@@ -75,12 +79,20 @@ typedef struct {
 #define C8 (1.0 / 40320.0)
 #define C10 (-1.0 / 3628800.0)
 #define C12 (1.0 / 479001600.0)
-static inline __attribute__((always_inline)) void rot(vd s, vd c, vd d, vd *so, vd *co, vd *d2max) {
-    /* Estrin's scheme: the rollout is bound by the latency of its chain of stages, and this
-     * evaluates both series in 5 dependent operations instead of Horner's 7 */
-    const vd d2 = d * d, d4 = d2 * d2, d8 = d4 * d4, d3 = d * d2;
-    const vd sn = d + d3 * ((S3 + S5 * d2) + d4 * (S7 + S9 * d2) + d8 * S11);
-    const vd cs = 1.0 + d2 * ((C2 + C4 * d2) + d4 * (C6 + C8 * d2) + d8 * (C10 + C12 * d2));
+static inline __attribute__((always_inline)) void rot(vd s, vd c, vd d, vd *so, vd *co, vd *d2max, int longer) {
+    /* Estrin's scheme: the rollout is bound by the latency of its chain of stages. `longer`:
+     * degree 11 / 12 for |d| < SHIFT_MAX (truncation < 1e-18 relative); else degree 9 / 10 for
+     * |d| < SHIFT_SHORT (< 2e-17 relative), one dependent operation less */
+    const vd d2 = d * d, d4 = d2 * d2, d3 = d * d2;
+    vd sn, cs;
+    if (longer) {
+        const vd d8 = d4 * d4;
+        sn = d + d3 * ((S3 + S5 * d2) + d4 * (S7 + S9 * d2) + d8 * S11);
+        cs = 1.0 + d2 * ((C2 + C4 * d2) + d4 * (C6 + C8 * d2) + d8 * (C10 + C12 * d2));
+    } else {
+        sn = d + d3 * ((S3 + S5 * d2) + d4 * (S7 + S9 * d2));
+        cs = 1.0 + d2 * ((C2 + C4 * d2) + d4 * ((C6 + C8 * d2) + d4 * C10));
+    }
     *so = s * cs + c * sn;
     *co = c * cs - s * sn;
     *d2max = vmax(*d2max, d2);
@@ -95,7 +107,7 @@ static inline __attribute__((always_inline)) void rot_libm(vd qb, vd d, vd *so, 
  * sn = sin qn, cn = cos qn; Jacobians a = d(qn, vn)/d(q, v) row-major, b = d(qn, vn)/dT when
  * a != NULL. */
 #define ROT(qb, s_, c_, d_, so, co) \
-    do { if (slow) rot_libm(qb, d_, so, co); else rot(s_, c_, d_, so, co, d2max); } while (0)
+    do { if (slow == 2) rot_libm(qb, d_, so, co); else rot(s_, c_, d_, so, co, d2max, slow); } while (0)
 
 static inline __attribute__((always_inline)) void vstep(const params_t *p, int integrator, int substeps, int slow,
                                                         vd q, vd v, vd s, vd c, vd T, vd *qn, vd *vn, vd *sn, vd *cn,
@@ -208,9 +220,18 @@ static vd rollout_fast(const params_t *p, int L, vd q0, vd v0, vd s0, vd c0, lan
     return rollout_(p, 2, p->substeps, 0, L, q0, v0, s0, c0, w, d2max);
 }
 
-static __attribute__((noinline)) vd rollout_slow(const params_t *p, int L, vd q0, vd v0, vd s0, vd c0, lanes_t *w) {
-    vd unused = BC(0.0);
-    return rollout_(p, p->integrator, p->integrator == 2 ? p->substeps : 1, 1, L, q0, v0, s0, c0, w, &unused);
+/* the slower paths: `mode` 1 the longer series, 2 libm */
+static __attribute__((noinline)) vd rollout_slow(const params_t *p, int L, vd q0, vd v0, vd s0, vd c0, lanes_t *w,
+                                                 int mode, vd *d2max) {
+    const int ns = p->integrator == 2 ? p->substeps : 1;
+    if (mode == 1) return rollout_(p, p->integrator, ns, 1, L, q0, v0, s0, c0, w, d2max);
+    return rollout_(p, p->integrator, ns, 2, L, q0, v0, s0, c0, w, d2max);
+}
+
+static int any_at_least(vd d2max, double bound) {
+    int bad = 0;
+    for (int j = 0; j < EXO_W; ++j) bad |= !(d2max[j] < bound * bound);
+    return bad;
 }
 
 /* A bound on the rounding noise of rollout's cost: e = yhat - y cancels, so each term w e^2
@@ -227,13 +248,17 @@ static vd cost_noise(const params_t *p, int L, const lanes_t *w) {
     return (8.0 * 2.220446049250313e-16) * acc;
 }
 
-/* the rollout: the fast path, redone with libm where some angle increment was too large for it */
+/* the rollout: the short series, redone with the longer one where some angle increment
+ * reached SHIFT_SHORT (24 rad/s at RK4's 5 ms sub-step), and with libm where one reached
+ * SHIFT_MAX (40 rad/s) */
 static vd rollout(const params_t *p, int L, vd q0, vd v0, vd s0, vd c0, lanes_t *w) {
     vd d2max = BC(0.0);
-    const vd cost = rollout_fast(p, L, q0, v0, s0, c0, w, &d2max);
-    int bad = 0;
-    for (int j = 0; j < EXO_W; ++j) bad |= !(d2max[j] < SHIFT_MAX * SHIFT_MAX);
-    return bad ? rollout_slow(p, L, q0, v0, s0, c0, w) : cost;
+    vd cost = rollout_fast(p, L, q0, v0, s0, c0, w, &d2max);
+    if (!any_at_least(d2max, SHIFT_SHORT)) return cost;
+    d2max = BC(0.0);
+    cost = rollout_slow(p, L, q0, v0, s0, c0, w, 1, &d2max);
+    if (!any_at_least(d2max, SHIFT_MAX)) return cost;
+    return rollout_slow(p, L, q0, v0, s0, c0, w, 2, &d2max);
 }
 
 /* Gauss-Newton step DN of all lanes about TT (backward Riccati, forward pass); returns max |DN| */
@@ -416,9 +441,12 @@ void exo_step(long n, const double *q, const double *v, const double *T, double 
         }
         vd d2max = BC(0.0);
         vstep(&p, p.integrator, p.substeps, 0, vq, vv, vs, vc, vT, &oq, &ov, &os, &oc, a, b, &d2max);
-        int bad = 0;
-        for (int j = 0; j < EXO_W; ++j) bad |= !(d2max[j] < SHIFT_MAX * SHIFT_MAX);
-        if (bad) vstep(&p, p.integrator, p.substeps, 1, vq, vv, vs, vc, vT, &oq, &ov, &os, &oc, a, b, &d2max);
+        if (any_at_least(d2max, SHIFT_SHORT)) {
+            d2max = BC(0.0);
+            vstep(&p, p.integrator, p.substeps, 1, vq, vv, vs, vc, vT, &oq, &ov, &os, &oc, a, b, &d2max);
+            if (any_at_least(d2max, SHIFT_MAX))
+                vstep(&p, p.integrator, p.substeps, 2, vq, vv, vs, vc, vT, &oq, &ov, &os, &oc, a, b, &d2max);
+        }
         for (int j = 0; j < m; ++j) {
             const long i = i0 + j;
             qn[i] = oq[j]; vn[i] = ov[j];
