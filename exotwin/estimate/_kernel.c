@@ -65,9 +65,9 @@ typedef struct {
     int substeps;
 } params_t;
 
-/* sin and cos of qb + d from s = sin qb, c = cos qb, for |d| < SHIFT_MAX: Taylor series of
- * sin d to degree 11 and cos d to degree 12 (truncation < 1e-18 relative to d). *d2max keeps the
- * largest d^2 seen, so that the caller can redo a rollout where some |d| was too large. */
+/* sin and cos of qb + d from s = sin qb, c = cos qb by the angle-addition formulas, with the
+ * Taylor series of sin d and cos d (coefficients below). *d2max keeps the largest d^2 seen, so
+ * that the caller can redo a rollout where some |d| was too large for the series used. */
 #define S3 (-1.0 / 6.0)
 #define S5 (1.0 / 120.0)
 #define S7 (-1.0 / 5040.0)
@@ -103,12 +103,13 @@ static inline __attribute__((always_inline)) void rot_libm(vd qb, vd d, vd *so, 
     for (int j = 0; j < EXO_W; ++j) { (*so)[j] = sin(qb[j] + d[j]); (*co)[j] = cos(qb[j] + d[j]); }
 }
 
-/* One step of the model for all lanes: (q, v) with s = sin q, c = cos q under T -> (qn, vn),
- * sn = sin qn, cn = cos qn; Jacobians a = d(qn, vn)/d(q, v) row-major, b = d(qn, vn)/dT when
- * a != NULL. */
+/* `slow`: 0 the short series, 1 the longer series, 2 libm */
 #define ROT(qb, s_, c_, d_, so, co) \
     do { if (slow == 2) rot_libm(qb, d_, so, co); else rot(s_, c_, d_, so, co, d2max, slow); } while (0)
 
+/* One step of the model for all lanes: (q, v) with s = sin q, c = cos q under T -> (qn, vn),
+ * sn = sin qn, cn = cos qn; Jacobians a = d(qn, vn)/d(q, v) row-major, b = d(qn, vn)/dT when
+ * a != NULL. */
 static inline __attribute__((always_inline)) void vstep(const params_t *p, int integrator, int substeps, int slow,
                                                         vd q, vd v, vd s, vd c, vd T, vd *qn, vd *vn, vd *sn, vd *cn,
                                                         vd *a, vd *b, vd *d2max) {
