@@ -14,11 +14,15 @@ ENABLE arrives, zero torque when no command arrived within `watchdog_s` (status 
 WATCHDOG_TRIPPED), zero torque on disconnect, one client at a time, a fresh twin per connection.
 Fault injection for tests: `corrupt_next_crc`, `drop_client`, `estop`, `motor_error`,
 `freeze_imu`, `temperature_c`.
+
+Each session starts with `gc.freeze()` (process-wide): a full collection over the twin's ~100,000
+objects takes ~60 ms, which the host saw as a late tick (an overrun fault).
 """
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 import socket
 import threading
@@ -136,6 +140,10 @@ class BridgeSim:
     def _serve(self, conn: socket.socket) -> None:
         twin = Twin(self.config)
         sample = twin.reset(self.seed)
+        # firmware does not pause: move everything alive now (MuJoCo, dm_control, numpy and their
+        # modules) out of the collector's reach, so that a full collection during the session
+        # scans only the session's own objects (it took tens of ms, a late tick for the host)
+        gc.freeze()
         period = 1.0 / self.config.control_hz
         parser = FrameParser()
         seq = 0
