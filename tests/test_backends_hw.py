@@ -4,6 +4,7 @@ fault ending at zero torque on the tick it reaches the controller, logged with a
 
 from __future__ import annotations
 
+import gc
 import itertools
 import os
 import signal
@@ -112,8 +113,6 @@ def test_tcp_closed_loop_applies_torque_in_the_twin(bridge) -> None:
     assert report.ticks == 50 and not report.faults
     assert max(a[0] for a in applied) == pytest.approx(1.0, abs=1e-6)  # float32 on the wire
     assert wait_for(lambda: bridge.last_applied_nm == (0.0, 0.0)), "zero after the session"
-    import gc
-
     assert gc.get_freeze_count() > 0, "bridge-sim froze the collector's generations (no ~60 ms pauses)"
 
 

@@ -1,6 +1,8 @@
 """The sliding-window estimator (paper Eq. 6): optimality, fast == reference, chunking,
 the paper's qualitative claims, bad inputs."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -306,8 +308,6 @@ def test_labels_do_not_depend_on_the_simd_width(walks, tmp_path):
         f"np.save({str(tmp_path / 'out.npy')!r}, r.torque_nm)\n"
         "print(ckernel.lanes())\n"
     )
-    import os
-
     env = {**os.environ, "EXOTWIN_CFLAGS": "-DEXO_W=2", "EXOTWIN_CACHE": str(tmp_path / "cache")}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert out.returncode == 0, out.stderr
