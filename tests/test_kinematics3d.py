@@ -8,7 +8,7 @@ import pytest
 
 from exotwin.constants import GRAVITY_M_S2
 from exotwin.errors import ConfigError
-from exotwin.gait import GaitPlanner, SpeedSchedule, Subject, Terrain, normative
+from exotwin.gait import GaitPlanner, SpeedSchedule, Subject, Terrain
 from exotwin.gait.kinematics3d import JOINTS_3D, ankle_positions_m, joint_index, plan_motion_3d
 from exotwin.gait.planner import GaitPlan
 
@@ -37,11 +37,10 @@ def test_shapes_and_units():
     assert np.abs(m.angle_rad).max() < 1.6  # radians, not degrees
     knee = m.angle("knee_angle_r")
     assert knee.min() >= 0.0 and 0.9 < knee.max() < 1.4  # MyoLeg's knee: flexion positive, 0..120 deg
-    # walking: hip flexion from the same source as the other joints, its thigh kept where the
-    # source's pelvis tilt puts it (the twin's pelvis tilt oscillates about 0)
-    offset = np.deg2rad(normative.FOURIER_DEG["walk"]["pelvis_tilt"][0][0])
-    hip_mean = np.deg2rad(normative.FOURIER_DEG["walk"]["hip_flexion"][0][0]) - offset
-    assert abs(m.angle("hip_flexion_r").mean() - hip_mean) < np.deg2rad(3.0)
+    # walking: hip flexion from the same source as the other joints, about the published thigh's
+    # mean angle in the world (hip flexion less the anterior pelvis tilt: the twin's pelvis tilt
+    # oscillates about 0); the published classes' means lie 5.2-7.7 deg
+    assert np.deg2rad(4.0) < m.angle("hip_flexion_r").mean() < np.deg2rad(9.0)
     # stairs: the plan's own hip (the planner's stair templates)
     plan_s, m_s = _motion(terrain=Terrain("stairs-up"))
     np.testing.assert_array_equal(m_s.angle("hip_flexion_l"), plan_s.q[:, 3])
@@ -195,3 +194,94 @@ def test_reference_wave_interpolates_every_harmonic_as_np_interp_does() -> None:
         arg = 2 * np.pi * phase[:, None] * k
         expected = np.deg2rad(np.sum(np.cos(arg) * cos + np.sin(arg) * sin, axis=1))
         np.testing.assert_allclose(k3._reference_wave(joint, phase, speed, 0.9275), expected, atol=1e-14)
+
+
+def _segment_angles_deg(model, data, body_foot: int, heel_local, toe_local) -> tuple[float, float, float]:
+    """The right leg's thigh angle (hip -> knee centre from the vertical, knee forward), the
+    knee's angle between thigh and shank lines (flexion +) and the ankle's as a clinical model
+    reads it (the shank's forward lean plus the sole's toe-up pitch), deg, at `data`'s pose."""
+    import mujoco
+
+    mujoco.mj_kinematics(model, data)
+    hip, knee, ankle = (data.xanchor[model.joint(f"{j}_r").id] for j in ("hip_flexion", "knee_angle", "ankle_angle"))
+    rot = data.xmat[body_foot].reshape(3, 3)
+    heel, toe = data.xpos[body_foot] + rot @ heel_local, data.xpos[body_foot] + rot @ toe_local
+    down = lambda w: np.rad2deg(np.arctan2(w[0], -w[2]))  # noqa: E731  (distal end forward +)
+    thigh, shank = down(knee - hip), down(ankle - knee)
+    pitch = np.rad2deg(np.arctan2(toe[2] - heel[2], toe[0] - heel[0]))
+    return thigh, thigh - shank, -shank + pitch
+
+
+@pytest.fixture(scope="module")
+def myoleg_twins():
+    from exotwin.gait import sample_subject
+    from exotwin.sim import TwinConfig, make_twin
+    from exotwin.sim.sensors import SensorConfig
+
+    return {
+        (subject, speed): make_twin(
+            TwinConfig(
+                subject=sample_subject(subject),
+                person="myoleg",
+                duration_s=5.0,
+                schedule=SpeedSchedule.constant(speed),
+                sensors=SensorConfig(enabled=False),
+            )
+        )
+        for subject, speed in ((0, 0.6), (3, 1.4))
+    }
+
+
+def test_myoleg_zero_geometry_is_the_models(myoleg_twins) -> None:
+    """MYOLEG_ZERO_GEOMETRY_DEG (the planner's constants: gait may not import the model) against
+    MyoLeg's own segments with every joint at 0, for two scaled subjects."""
+    import mujoco
+
+    from exotwin.gait.kinematics3d import MYOLEG_ZERO_GEOMETRY_DEG
+
+    for twin in myoleg_twins.values():
+        data = mujoco.MjData(twin.model)
+        zero = np.zeros((1, len(twin.human_joints)))
+        data.qpos[:] = twin.drive.states(zero, zero)[0][0]
+        foot = int(twin.layout.feet[1])
+        thigh, knee, ankle = _segment_angles_deg(
+            twin.model, data, foot, twin.drive.heel_local[1], twin.drive.toe_local[1]
+        )
+        assert abs(thigh - MYOLEG_ZERO_GEOMETRY_DEG["thigh"]) < 0.02
+        assert abs(knee - MYOLEG_ZERO_GEOMETRY_DEG["knee"]) < 0.02
+        assert abs(ankle - MYOLEG_ZERO_GEOMETRY_DEG["shank"]) < 0.02  # the sole is level at zero
+
+
+def test_walking_sagittal_means_are_the_published_walkers(myoleg_twins) -> None:
+    """The planned walking cycle, posed on MyoLeg and read as a clinical model reads it (segment
+    lines, not joint coordinates: another route than the planner's constants), has Schwartz et
+    al.'s mean thigh angle in the world (hip flexion less pelvis tilt), knee and ankle at the
+    walking speed (docs/references.md#schwartz2008), to 0.3 deg, at 0.6 and 1.4 m/s."""
+    import mujoco
+
+    from exotwin.gait import normative_reference as ref
+
+    for (_, speed), twin in myoleg_twins.items():
+        motion = twin.planned_motion(4.0)
+        q, qd, _ = twin.drive.targets(motion)
+        qpos = twin.drive.states(q, qd)[0]
+        phase = twin.planner.evaluate(motion.time_s).phase[:, 1]
+        rows = np.flatnonzero(motion.time_s >= 1.0)
+        data = mujoco.MjData(twin.model)
+        foot = int(twin.layout.feet[1])
+        angles = []
+        for r in rows:
+            data.qpos[:] = qpos[r]
+            angles.append(
+                _segment_angles_deg(twin.model, data, foot, twin.drive.heel_local[1], twin.drive.toe_local[1])
+            )
+        idx = np.minimum((phase[rows] * 50).astype(int), 49)
+        cycle = np.array([np.mean(np.array(angles)[idx == b], axis=0) for b in range(50)]).mean(axis=0)
+        leg = twin.person3d.leg_length_m
+        speeds = [ref.speed_m_s(lab, leg) for lab in ref.SPEED_LABELS]
+        mean = {
+            j: float(np.interp(speed, speeds, [ref.ANGLE_DEG["schwartz2008"][lab][j][:-1].mean() for lab in ref.SPEED_LABELS]))
+            for j in ("hip_flexion", "pelvis_tilt", "knee_angle", "ankle_angle")
+        }  # fmt: skip
+        expected = (mean["hip_flexion"] - mean["pelvis_tilt"], mean["knee_angle"], mean["ankle_angle"])
+        np.testing.assert_allclose(cycle, expected, atol=0.3, err_msg=f"{speed} m/s: thigh, knee, ankle")

@@ -228,6 +228,48 @@ def _reference_harmonics(joint: str, leg_length_m: float) -> tuple[FloatArray, F
     return out, speeds
 
 
+MYOLEG_ZERO_GEOMETRY_DEG: Mapping[str, float] = {"thigh": 0.05, "knee": 1.43, "shank": 1.39}
+"""MyoLeg's segments with every joint at 0 and the sole level (`exotwin.sim.myoleg`'s home pose,
+the same for every scaled subject to 0.01 deg; a test measures it), deg: 'thigh', the hip
+centre -> knee centre line from the vertical, knee forward; 'knee', the angle between that line
+and the knee centre -> ankle centre line, flexion positive; 'shank', the knee -> ankle line's
+forward lean from the vertical (top forward). They put a clinical marker model's walking means
+(docs/references.md#schwartz2008: thigh from the hip centre to the knee centre, the knee between
+that and the shank's line, the ankle's zero with the foot flat and the shank upright) into
+MyoLeg's joint coordinates (`_reference_mean`)."""
+
+
+@functools.lru_cache(maxsize=64)
+def _reference_means(joint: str, leg_length_m: float) -> tuple[FloatArray, FloatArray]:
+    """The walking mean of a sagittal joint in MyoLeg's coordinates at each of Schwartz et al.'s
+    speed classes (5,) deg, and the classes' speeds (5,) m/s for this leg length: the thigh's
+    angle in the world (hip flexion less the pelvis's anterior tilt: the twin's pelvis tilt
+    oscillates about 0), the knee's and the ankle's, each less MyoLeg's zero-pose geometry
+    (`MYOLEG_ZERO_GEOMETRY_DEG`)."""
+    labels = normative_reference.SPEED_LABELS
+    speeds = np.array([normative_reference.speed_m_s(lab, leg_length_m) for lab in labels])
+    table = normative_reference.ANGLE_DEG["schwartz2008"]
+    mean = {name: np.array([table[lab][name][:-1].mean() for lab in labels]) for name in (*_SAGITTAL, "pelvis_tilt")}
+    zero = MYOLEG_ZERO_GEOMETRY_DEG
+    if joint == "hip_flexion":
+        out = mean["hip_flexion"] - mean["pelvis_tilt"] - zero["thigh"]
+    elif joint == "knee_angle":
+        out = mean["knee_angle"] - zero["knee"]
+    elif joint == "ankle_angle":
+        out = mean["ankle_angle"] - zero["shank"]
+    else:
+        raise ConfigError(f"no published walking mean for {joint!r}: only {', '.join(_SAGITTAL)}")
+    return out, speeds
+
+
+def _reference_mean(joint: str, speed_m_s: FloatArray, leg_length_m: float) -> FloatArray:
+    """The walking mean (T,) rad of hip flexion, knee or ankle in MyoLeg's coordinates at walking
+    speed (T,) m/s (`_reference_means`, linear in speed, held beyond the slowest and fastest class)."""
+    means, speeds = _reference_means(joint, round(float(leg_length_m), 4))
+    v = np.clip(np.asarray(speed_m_s, dtype=float), speeds[0], speeds[-1])
+    return np.deg2rad(np.interp(v, speeds, means))
+
+
 def _reference_wave(joint: str, phase: FloatArray, speed_m_s: FloatArray, leg_length_m: float) -> FloatArray:
     """The zero-mean cycle of `joint` (rad) from Schwartz et al.'s mean curves at gait phase
     (T,) in [0, 1) and walking speed (T,) m/s: the speed classes' harmonics interpolated linearly
@@ -354,12 +396,17 @@ def plan_motion_3d(
             if from_plan:
                 value = plan.q[:, _P[f"{joint.split('_')[0]}_{plan_leg}"]]
             else:
-                if src == "walk" and joint in REFERENCE_JOINTS:
+                published = src == "walk" and joint in REFERENCE_JOINTS
+                if published:
                     wave = _reference_wave(joint, plan.phase[:, col] % 1.0, vref, subject.leg_length_m)
+                    if sagittal:  # the published walker's mean too, in MyoLeg's coordinates
+                        mean = _reference_mean(joint, vref, subject.leg_length_m)
                 else:
                     wave = scale(joint) * (_cycle(_harmonics(table, joint), psi[:, col]) - mean)
                 value = mean + amp * wave
-                if joint == "hip_flexion":  # the source's thigh in the world: its pelvis tilt's mean
+                if (
+                    joint == "hip_flexion" and not published
+                ):  # the trial's thigh in the world: less its pelvis tilt's mean
                     value = value - np.deg2rad(table["pelvis_tilt"][0][0])
                     if terrain.kind == "incline":  # as the planner does
                         value = value + terrain.incline_rad * 0.5 * (1.0 + np.cos(2 * np.pi * psi[:, col]))
