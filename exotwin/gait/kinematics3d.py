@@ -25,12 +25,15 @@ How each part is made:
   (`REFERENCE_JOINTS`, docs/references.md#schwartz2008: the speed classes' first
   `SAGITTAL_HARMONICS` harmonics for hip flexion, knee and ankle and `OUT_OF_PLANE_HARMONICS` for
   the frontal and transverse joints and the pelvis tilt, interpolated in speed between the
-  classes, at the plan's gait phase: their own timing), about the means of the six-harmonic
-  tables of `exotwin.gait.normative` (OpenSim's example trial in MyoLeg's conventions,
-  docs/references.md#opensim-gait-data), scaled by the subject's rom_scale and asymmetry. Hip
-  flexion is less the trial's mean pelvis tilt (the twin's pelvis tilt oscillates about 0, so
-  the thigh keeps its angle in the world). The ranges change with speed as the published classes
-  do (pelvic list and rotation shrink at slow speed, docs/references.md#taylor1999);
+  classes, at the plan's gait phase: their own timing), scaled by the subject's rom_scale and
+  asymmetry. Hip flexion, knee and ankle swing about the published walker's means at the
+  walking speed too (`_reference_mean`: the thigh's mean angle in the world, hip flexion less
+  the anterior pelvis tilt, since the twin's pelvis tilt oscillates about 0; the knee's and the
+  ankle's, each put into MyoLeg's coordinates by `MYOLEG_ZERO_GEOMETRY_DEG`); the frontal and
+  transverse joints about the means of the six-harmonic tables of `exotwin.gait.normative`
+  (OpenSim's example trial in MyoLeg's conventions, docs/references.md#opensim-gait-data). The
+  ranges change with speed as the published classes do (pelvic list and rotation shrink at slow
+  speed, docs/references.md#taylor1999);
 * running: every joint follows each leg's template phase psi (the planner's warp of the leg's
   phase that puts toe-off at `TOE_OFF_PHASE`) on the six-harmonic tables of Hamner et al.
   (docs/references.md#hamner2010; the frontal and transverse ones cut to their first
@@ -189,7 +192,11 @@ means (r -0.54 to -0.61) and bends the knee through 1.3-1.46 times their range. 
 0.6-1.4 m/s (docs/results/kinetics3d.md): residual moments 0.05-0.66 % of body weight x height,
 the hip moment's r 0.95-0.96 (0.78 at 1.4 m/s before) and its peaks nearer the published
 (1.4-1.5 times at 1.4 m/s, from 1.7-1.9). The sagittal joints keep `SAGITTAL_HARMONICS`
-harmonics, the others `OUT_OF_PLANE_HARMONICS`; the means stay the trial's (MyoLeg's own
+harmonics, the others `OUT_OF_PLANE_HARMONICS`. The sagittal joints' means are the published
+ones too, read through MyoLeg's zero-pose geometry (`MYOLEG_ZERO_GEOMETRY_DEG`): the trial's knee
+stood 2-8 degrees more flexed (mean 25.4 against 17.0-23.2 at 0.6-1.4 m/s) and its ankle 1.5-4
+degrees more dorsiflexed, a crouch that held the stance knee with an extensor moment
+(docs/results/kinetics3d.md). The frontal and transverse means stay the trial's (MyoLeg's own
 conventions: the published ones belong to a clinical marker model)."""
 
 SAGITTAL_HARMONICS = 6
