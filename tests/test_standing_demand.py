@@ -25,8 +25,9 @@ def test_standing_needs_the_calves_and_little_else():
         # legs' own small offsets (the present sole-axis centre of pressure needs about 10 N·m)
         assert demand[f"hip_adduction_{side}"] < 3.0
         assert demand[f"subtalar_angle_{side}"] < 3.0
-        assert -15.0 < signed[f"ankle_angle_{side}"] < -3.0  # plantarflexion: the calves hold the mass
-        assert demand[f"knee_angle_{side}"] < 8.0  # the vasti against MyoLeg's passive knee flexors only
+        # plantarflexion: the calves hold the mass, Rajagopal's passive soleus most of it (docs/physiology.md)
+        assert -15.0 < signed[f"ankle_angle_{side}"] < -0.5
+        assert demand[f"knee_angle_{side}"] < 8.0  # the vasti against the passive knee flexors only
     assert mt.gross_w_kg[20:].mean() < 2.6
     m, d = twin.model, mujoco.MjData(twin.model)
     q, qd = twin._block_targets

@@ -15,6 +15,10 @@ Every body of MyoLeg belongs to one segment (`SEGMENTS`); each segment has one l
   MuJoCo's muscle derives its optimal fibre length L0 = (lr1 - lr0) / (range1 - range0)) and the
   tendon's rest length times the ratio of the musculotendon length after and before scaling in
   the home pose. Peak isometric forces are not scaled (as in OpenSim's scale tool).
+- Passive force (`rajagopal_passive`, applied by `scale_muscles`): each muscle's passive
+  force-length curve is the one fitted to Rajagopal et al.'s passive fibre force at the same joint
+  angles (`RAJAGOPAL_PASSIVE`, docs/references.md#rajagopal-passive) where MuJoCo's conversion
+  made it differ; the active curve is left as it is.
 
 The default factors are uniform: s = H / H0 for every segment, with H0 the height whose Winter
 leg length (`exotwin.gait.subject.LEG_LENGTH_PER_HEIGHT` x H0) is MyoLeg's own hip-joint-centre
@@ -35,11 +39,14 @@ from exotwin.gait.subject import POPULATION_BMI, POPULATION_HEIGHT_M, Subject
 
 __all__ = [
     "FACTOR_RANGE",
+    "KEPT_MYOLEG_PASSIVE",
+    "RAJAGOPAL_PASSIVE",
     "SEGMENTS",
     "SUPPORTED_HEIGHT_M",
     "SUPPORTED_MASS_KG",
     "ScaleFactors",
     "check_supported",
+    "rajagopal_passive",
     "scale_geometry",
     "scale_muscles",
     "segment_of",
@@ -59,6 +66,60 @@ SUPPORTED_MASS_KG: tuple[float, float] = (
 """Body masses MyoLeg is scaled to, kg: the population's BMI range at its extreme heights."""
 FACTOR_RANGE: tuple[float, float] = (0.7, 1.4)
 """Per-segment length factors accepted (beyond these the muscle paths are not a person's)."""
+
+RAJAGOPAL_PASSIVE: Mapping[str, tuple[float, float, float]] = {
+    "addbrev": (0.0275, 0.12, 21.1),
+    "addlong": (0.0375, 0.4, 266.1),
+    "addmagIsch": (0.0075, 0.03, 3.5),
+    "bflh": (0.0325, 0.5, 862.3),
+    "bfsh": (0.15, 0.625, 219.3),
+    "edl": (0.0325, 0.15, 20.1),
+    "ehl": (0.03, 0.25, 26),
+    "fdl": (0.14, 0.115, 1.6),
+    "fhl": (0.0825, 0.05, 1.6),
+    "glmax1": (0.0675, 0.4, 362.4),
+    "glmax2": (0.0725, 1.045, 3342),
+    "glmax3": (-0.1875, 0.535, 3699.9),
+    "glmed1": (0.0525, 0.055, 12.6),
+    "glmed2": (0.0825, 0.4, 202.6),
+    "glmed3": (0.0775, 0.53, 433.3),
+    "glmin1": (0.0125, 0.035, 2.7),
+    "glmin2": (0.02, 0.4, 120.3),
+    "glmin3": (-0.1725, 0.465, 367.1),
+    "grac": (0.095, 0.5, 88.9),
+    "iliacus": (0.0775, 0.59, 612.6),
+    "perbrev": (0.2525, 0.135, 2.6),
+    "perlong": (0.095, 0.02, 1.4),
+    "piri": (-0.1675, 0.27, 362.1),
+    "psoas": (0.0375, 0.605, 1420.1),
+    "recfem": (0.3275, 0.985, 22744.1),
+    "sart": (0.025, 0.065, 3.4),
+    "semimem": (-0.03, 0.415, 2000.7),
+    "semiten": (0.0625, 1.445, 2337.9),
+    "soleus": (0.075, 0.39, 1393),
+    "tfl": (-0.1525, 0.19, 85),
+    "tibant": (0.0525, 0.18, 59.9),
+    "tibpost": (0.1125, 0.255, 46.1),
+    "vasint": (0.11, 0.885, 8661.6),
+    "vaslat": (0.155, 0.25, 1734.5),
+    "vasmed": (0.135, 0.5, 1158.4),
+}
+"""Muscle (name without its side suffix) -> (shift, width, force_n) of MuJoCo's passive curve fitted
+to Rajagopal et al.'s passive fibre force along the tendon (docs/references.md#rajagopal-passive):
+F_P = force_n x phi((L + shift - 1) / width) with L MuJoCo's normalised length of the muscle
+(`rajagopal_passive`). Shift and width are in MuJoCo's L0 of the muscle, so a muscle scaled with
+its musculotendon length keeps them; force_n in N (peak forces are not scaled). Fitted by least
+squares to Rajagopal2016.osim's passive force (OpenSim 4.6, each muscle equilibrated at
+activation 0.01) at 404 poses of the right leg (hip flexion -20..45 deg, adduction and rotation
+-10..10, knee 0..75, ankle -25..20, subtalar -10..10, mtp 0..30, and four standing poses);
+docs/physiology.md gives the errors."""
+KEPT_MYOLEG_PASSIVE: tuple[str, ...] = ("gaslat", "gasmed")
+"""Muscles whose MyoLeg passive curve is kept: MyoLeg's gastrocnemius paths are longer than
+Rajagopal's with the knee straight (by up to 0.06 L0 lateralis, 0.10 L0 medialis) and shorter with
+it bent, so no curve of length alone follows Rajagopal's force at both, and the fit lies further
+from it in the home pose (by 33 and 60 N) than MyoLeg's own curve (3 and 34 N). Three of the
+adductor magnus's four parts (addmagDist, addmagMid, addmagProx) have no passive force in either
+model over the poses and keep theirs too."""
 
 _SIDES = {"l": "left", "r": "right"}
 _PELVIS = {"Full Body", "myolegs_root", "pelvis"}
@@ -259,3 +320,48 @@ def scale_muscles(spec: mujoco.MjSpec, scaled_length: Mapping[str, float], nomin
         ten = spec.tendon(tendon)
         if ten.springlength[0] >= 0:  # -1: MuJoCo takes the length in qpos0
             ten.springlength = np.asarray(ten.springlength) * ratio
+    rajagopal_passive(spec)
+
+
+def rajagopal_passive(spec: mujoco.MjSpec) -> list[str]:
+    """Give each muscle of `RAJAGOPAL_PASSIVE` its fitted passive curve, in place (idempotent).
+
+    MuJoCo's muscle bias (`mju_muscleBias`, docs/references.md#mujoco-muscle) reads its own
+    parameters `biasprm`, which MyoLeg sets equal to `gainprm`: with L_b = biasprm[0] +
+    (l - lengthrange[0]) / L0, L0 = (lengthrange[1] - lengthrange[0]) / (biasprm[1] - biasprm[0]),
+    b = (1 + biasprm[5]) / 2 and x = (L_b - 1) / (b - 1), the passive force is
+    F0 biasprm[7] x phi(x), phi = 0 (x <= 0), x^2 / 2 (x <= 1), x - 1/2 beyond, N. So
+    biasprm[0:2] = gainprm[0:2] + shift (the same L0, L_b = L + shift), biasprm[5] = 1 + 2 width
+    and biasprm[7] = force_n / F0 (F0 = gainprm[2]) give `RAJAGOPAL_PASSIVE`'s curve; `gainprm`
+    (the active force-length-velocity curve) is not touched.
+
+    Args:
+        spec: MyoLeg's spec (scaled or not: shift and width are in the muscle's L0).
+
+    Returns:
+        The actuators changed.
+
+    Raises:
+        ModelError: a listed muscle's peak force is not explicit (gainprm[2] <= 0).
+    """
+    changed = []
+    for act in spec.actuators:
+        if act.gaintype != mujoco.mjtGain.mjGAIN_MUSCLE:
+            continue
+        stem = act.name.rpartition("_")[0]
+        fit = RAJAGOPAL_PASSIVE.get(stem)
+        if fit is None:
+            continue
+        shift, width, force_n = fit
+        gain = np.asarray(act.gainprm, dtype=float)
+        if not gain[2] > 0:
+            raise ModelError(
+                f"muscle {act.name!r} has no explicit peak force (gainprm[2] = {gain[2]:g}); is myo-sim the pinned version?"
+            )
+        bias = gain.copy()
+        bias[0:2] = gain[0:2] + shift
+        bias[5] = 1.0 + 2.0 * width
+        bias[7] = force_n / gain[2]
+        act.biasprm = bias
+        changed.append(act.name)
+    return changed
