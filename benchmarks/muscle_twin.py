@@ -6,8 +6,8 @@ One thread (BLAS pinned before numpy loads). For the nominal subject (75 kg) wea
 exoskeleton with the motors at zero torque: the real-time factor of `Twin3D.run_zero_torque` with
 and without muscles (after `reset`, the twin built beforehand); walking at 0.6, 1.0 and 1.4 m/s
 and quiet standing: mean gross and net metabolic power (W/kg, the first `--skip` seconds
-dropped; standing also each coordinate's net, passive and demanded moment and each foot's
-centre of pressure from its ankle), its parts (activation-maintenance, shortening, work) and
+dropped; standing also each coordinate's net, passive and demanded moment, the passive force of
+the muscles of `PASSIVE_SHOWN` and each foot's centre of pressure from its ankle), its parts (activation-maintenance, shortening, work) and
 the costliest muscles (mass, mean activation and the parts per muscle); the reserve torque RMS of each leg coordinate as a
 percentage of its moment RMS (walking at 1.0 m/s); the same rates with the demand on the muscles
 halved (`MuscleTwin.demand_scale`: what follows the size of the joint moments, not the energetics
@@ -44,6 +44,8 @@ from exotwin.sim import TwinConfig, make_twin  # noqa: E402
 from exotwin.sim.muscle_twin import MuscleTrace  # noqa: E402
 from exotwin.sim.myoleg import SERVO_JOINTS  # noqa: E402
 
+PASSIVE_SHOWN = ("bfsh", "gaslat", "gasmed", "soleus", "psoas", "iliacus", "recfem")
+"""The muscles whose passive force the standing case prints (docs/physiology.md, "Passive force")."""
 NORMATIVE_COORDINATES = ("hip_flexion", "hip_adduction", "knee_angle", "ankle_angle")
 """The coordinates whose demand the published moments replace in the what-if run."""
 
@@ -137,6 +139,9 @@ def standing_breakdown(twin: object, mt: MuscleTrace, keep: slice) -> None:
     cols = [SERVO_JOINTS.index(c) for c in m.coordinates]
     passive = rows.arm[-1][:, cols].T @ rows.bias[-1]
     mean = mt.demand_nm[keep].mean(0)
+    names = list(m.names)
+    print("  left leg, passive force at the last knot, N: " + ", ".join(
+        f"{k} {max(-rows.bias[-1][names.index(k + '_l')], 0.0):.0f}" for k in PASSIVE_SHOWN))  # fmt: skip
     print("  left leg, net / passive / demand at the last knot (mean demand) N·m: " + ", ".join(
         f"{c[:-2]} {ff[-1][cols[i]]:.1f} / {passive[i]:.1f} / {mt.demand_nm[-1, i]:.1f} ({mean[i]:.1f})"
         for i, c in enumerate(m.coordinates) if c.endswith("_l") and not c.startswith("mtp")))  # fmt: skip
