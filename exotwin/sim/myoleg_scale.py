@@ -304,7 +304,9 @@ def scale_geometry(spec: mujoco.MjSpec, factors: ScaleFactors, inertials: Mappin
 
 
 def scale_muscles(spec: mujoco.MjSpec, scaled_length: Mapping[str, float], nominal_length: Mapping[str, float]) -> None:
-    """Scale each muscle's length parameters by its musculotendon length ratio, in place.
+    """Scale each muscle's length parameters by its musculotendon length ratio, in place, then give
+    the muscles Rajagopal's passive curves (`rajagopal_passive`; its shift and width are in L0, so
+    they hold for any ratio).
 
     Args:
         spec: the spec after `scale_geometry`.
