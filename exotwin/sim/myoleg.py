@@ -30,9 +30,12 @@ scaled person are one construction that the tests check as a whole.
 
 from __future__ import annotations
 
+import collections
+import copy
 import functools
+import threading
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import metadata
 
 import mujoco
@@ -480,12 +483,46 @@ def build_person3d(
             servos alone: their paths are half the cost of a physics step.
 
     Returns:
-        The compiled person.
+        The compiled person, its own copy: each set of arguments is built once per process
+        (the latest `_PERSON_CACHE_SIZE` kept) and every call gets a copy of the spec, model
+        and home pose (so that a twin may add to its spec or set its model's options), as a
+        build takes about 3 s and a copy a few milliseconds.
 
     Raises:
         ConfigError: the subject is outside the supported range, or a segment factor is invalid.
         ModelError: myo-sim is missing or not the pinned version, or the model does not compile.
     """
+    key = (subject or Subject(), exo, coupling or CouplingParams(),
+           None if segments is None else tuple(sorted(segments.items())), contacts, timestep_s, muscles)  # fmt: skip
+    with _PERSON_CACHE_LOCK:
+        built = _PERSON_CACHE.get(key)
+        if built is not None:
+            _PERSON_CACHE.move_to_end(key)
+    if built is None:
+        built = _build_person3d(subject, exo, coupling, segments, contacts, timestep_s, muscles)
+        with _PERSON_CACHE_LOCK:
+            _PERSON_CACHE[key] = built
+            while len(_PERSON_CACHE) > _PERSON_CACHE_SIZE:
+                _PERSON_CACHE.popitem(last=False)
+    return replace(built, spec=built.spec.copy(), model=copy.copy(built.model), home=built.home.copy())
+
+
+_PERSON_CACHE_SIZE = 4
+"""Built persons kept per process by `build_person3d` (each a spec and a model of a few MB)."""
+_PERSON_CACHE: collections.OrderedDict[tuple[object, ...], Person3D] = collections.OrderedDict()
+_PERSON_CACHE_LOCK = threading.Lock()
+
+
+def _build_person3d(
+    subject: Subject | None = None,
+    exo: bool = True,
+    coupling: CouplingParams | None = None,
+    segments: dict[str, float] | None = None,
+    contacts: bool = False,
+    timestep_s: float = 0.001,
+    muscles: bool = True,
+) -> Person3D:
+    """`build_person3d` without the cache (its arguments, in order)."""
     subject = subject or Subject()
     coupling = coupling or CouplingParams()
     nom = nominal()
