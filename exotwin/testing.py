@@ -140,11 +140,13 @@ def check_backend(backend: Backend, ticks: int = 20, seed: int = 0, probe_torque
         raise ContractError("read() after close() did not raise BackendClosedError")
 
 
-def regression_suite() -> dict[str, Any]:
-    """The standard simulated gait cycles (`exotwin.jobs.regress.CASES`) as MCAP paths, by case."""
+def regression_suite(person: str | None = None) -> dict[str, Any]:
+    """The standard simulated gait cycles (`exotwin.jobs.regress.CASES`) as MCAP paths, by case,
+    of `person` (None: the default person, MyoLeg; 'sagittal': the planar, faster one)."""
     from exotwin.jobs.regress import suite_paths
+    from exotwin.sim.config import DEFAULT_PERSON
 
-    return dict(suite_paths())
+    return dict(suite_paths(person=DEFAULT_PERSON if person is None else person))
 
 
 def assert_assistance_unchanged(
@@ -153,6 +155,7 @@ def assert_assistance_unchanged(
     closed_loop: bool = False,
     tolerances: Any = None,
     update: bool = False,
+    person: str | None = None,
     **controller: Any,
 ) -> None:
     """The `exotwin regress` check inside a user's own test suite.
@@ -163,19 +166,28 @@ def assert_assistance_unchanged(
         closed_loop: also run each case in the twin (slower).
         tolerances: an `exotwin.jobs.regress.Tolerances`.
         update: record the current behaviour as the baseline instead of checking.
+        person: whose gait cycles (None: the default person, MyoLeg; 'sagittal': the planar,
+            faster one); a baseline is checked only against its own person's cycles.
         controller: `safety=` and `gain=` for the controller.
 
     Raises:
         AssertionError: listing every case that moved beyond tolerance.
+        ConfigError: the baseline was measured on another person's gait cycles.
     """
     from pathlib import Path
 
     from exotwin.jobs import regress
+    from exotwin.sim.config import DEFAULT_PERSON
 
     folder = Path(baseline_dir)
-    profiles = regress.profile_policy(model, controller.get("safety"), controller.get("gain", 1.0), closed_loop)
+    who = DEFAULT_PERSON if person is None else person
+    if not update:
+        regress.check_baseline_person(folder, who)
+    profiles = regress.profile_policy(
+        model, controller.get("safety"), controller.get("gain", 1.0), closed_loop, person=who
+    )
     if update or not (folder / "regress_baseline.json").is_file():
-        regress.save_baseline(profiles, folder, str(model))
+        regress.save_baseline(profiles, folder, str(model), who)
         return
     base = regress.load_baseline(folder)
     failures = []

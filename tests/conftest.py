@@ -19,14 +19,17 @@ from exotwin.sim import SensorConfig, TwinConfig
 
 
 def walk_config(speed: float = 1.0, duration: float = 8.0, noise: bool = False, **kw: object) -> TwinConfig:
-    """A level walk of the nominal subject."""
+    """A level walk of the nominal subject, of the sagittal person unless `person` is given (the
+    generic mechanics these walks test; the default person is MyoLeg)."""
     kw.setdefault("schedule", SpeedSchedule.constant(speed))
+    kw.setdefault("person", "sagittal")
     return TwinConfig(duration_s=duration, sensors=SensorConfig(enabled=noise), **kw)  # type: ignore[arg-type]
 
 
 @pytest.fixture(scope="session")
 def walks() -> dict[float, object]:
-    """Noise-free 8 s walks at 0.6, 1.0 and 1.4 m/s (traces), simulated once per session."""
+    """Noise-free 8 s walks of the sagittal person at 0.6, 1.0 and 1.4 m/s (traces), simulated
+    once per session."""
     return {v: simulate(walk_config(v), progress=False) for v in (0.6, 1.0, 1.4)}
 
 

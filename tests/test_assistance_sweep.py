@@ -81,7 +81,7 @@ def test_conditions_part_muscles_needs_the_conditions_first(tmp_path: Path, tiny
 
 
 def test_physiology_needs_muscles_and_zero_and_noexo_carry_them() -> None:
-    plain = run_condition(TwinConfig(duration_s=4.0), "zero", skip_s=1.0)
+    plain = run_condition(TwinConfig(person="sagittal", duration_s=4.0), "zero", skip_s=1.0)
     assert plain.muscles is None
     with pytest.raises(ConfigError, match="muscles"):
         physiology_metrics(plain, 1.0)

@@ -15,11 +15,11 @@ from exotwin.types import ImuReading, MotorReading, Observation, TorqueCommand
 
 
 def test_sim_backend_passes_the_contract():
-    check_backend(SimBackend(TwinConfig(duration_s=2.0)))
+    check_backend(SimBackend(TwinConfig(person="sagittal", duration_s=2.0)))
 
 
 def test_sim_backend_applies_commands_and_ends_at_zero():
-    with SimBackend(TwinConfig(task="stand", duration_s=2.0)) as backend:
+    with SimBackend(TwinConfig(person="sagittal", task="stand", duration_s=2.0)) as backend:
         obs = backend.reset(seed=1)
         assert obs.time_s == 0.0
         for _ in range(30):
@@ -34,7 +34,7 @@ def test_sim_backend_applies_commands_and_ends_at_zero():
 
 
 def test_sim_backend_zero_torque_on_exception_exit():
-    backend = SimBackend(TwinConfig(task="stand", duration_s=1.0))
+    backend = SimBackend(TwinConfig(person="sagittal", task="stand", duration_s=1.0))
     with pytest.raises(RuntimeError), backend:
         backend.reset()
         backend.command(TorqueCommand(3.0, 3.0))
@@ -44,8 +44,8 @@ def test_sim_backend_zero_torque_on_exception_exit():
 
 def test_sim_backend_refuses_without_exo_and_past_its_duration():
     with pytest.raises(BackendError, match="exoskeleton"):
-        SimBackend(TwinConfig(exo=False))
-    backend = SimBackend(TwinConfig(duration_s=0.05))
+        SimBackend(TwinConfig(person="sagittal", exo=False))
+    backend = SimBackend(TwinConfig(person="sagittal", duration_s=0.05))
     backend.reset()
     for _ in range(5):
         backend.command(TorqueCommand.zero())

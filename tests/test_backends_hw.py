@@ -54,7 +54,7 @@ def hold_policy(target_rad: float = 0.1) -> CallablePolicy:
 
 
 def twin_config(duration: float = 60.0) -> TwinConfig:
-    return TwinConfig(duration_s=duration, sensors=SensorConfig(enabled=False))
+    return TwinConfig(person="sagittal", duration_s=duration, sensors=SensorConfig(enabled=False))
 
 
 # -- replay ------------------------------------------------------------------------------------

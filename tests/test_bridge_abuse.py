@@ -50,7 +50,8 @@ def _one_session(port: int) -> None:
 @pytest.fixture()
 def bridge_process():
     proc = subprocess.Popen(
-        [sys.executable, "-m", "exotwin", "bridge-sim", "--port", "0", "--duration", "30", "--no-noise"],
+        [sys.executable, "-m", "exotwin", "bridge-sim", "--person", "sagittal", "--port", "0", "--duration", "30",
+         "--no-noise"],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
     )  # fmt: skip
     try:
@@ -77,7 +78,7 @@ def test_memory_stays_flat_across_sessions(bridge_process) -> None:
 
 
 def test_an_idle_client_is_dropped_and_the_next_host_served() -> None:
-    with BridgeSim(TwinConfig(duration_s=30.0), connection_timeout_s=0.5) as bridge:
+    with BridgeSim(TwinConfig(person="sagittal", duration_s=30.0), connection_timeout_s=0.5) as bridge:
         idle = socket.create_connection(("127.0.0.1", bridge.port), timeout=5.0)
         try:
             idle.settimeout(5.0)
@@ -98,7 +99,7 @@ def test_an_idle_client_is_dropped_and_the_next_host_served() -> None:
 
 
 def test_a_second_host_is_told_the_bridge_is_busy() -> None:
-    with BridgeSim(TwinConfig(duration_s=30.0)) as bridge:
+    with BridgeSim(TwinConfig(person="sagittal", duration_s=30.0)) as bridge:
         first = TcpBackend(port=bridge.port)
         try:
             first.reset(0)
@@ -113,7 +114,7 @@ def test_a_second_host_is_told_the_bridge_is_busy() -> None:
 
 
 def test_a_flood_of_connections_does_not_disturb_the_session() -> None:
-    cfg = TwinConfig(duration_s=30.0, schedule=SpeedSchedule.constant(1.0))
+    cfg = TwinConfig(person="sagittal", duration_s=30.0, schedule=SpeedSchedule.constant(1.0))
     with BridgeSim(cfg) as bridge:
         backend = TcpBackend(port=bridge.port)
         ctl = AssistController(CallablePolicy(lambda f: (0.0, 0.0), needs_imu=False), QUICK)

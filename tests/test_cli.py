@@ -11,9 +11,9 @@ from exotwin.io import read_recording
 
 def test_simulate_then_info(tmp_path, capsys):
     out = tmp_path / "run.mcap"
-    assert (
-        main(["simulate", "--out", str(out), "--speed", "1.4", "--duration", "4", "--seed", "2", "--subject", "3"]) == 0
-    )
+    args = ["simulate", "--person", "sagittal", "--out", str(out), "--speed", "1.4", "--duration", "4", "--seed", "2",
+            "--subject", "3"]  # fmt: skip
+    assert main(args) == 0
     assert "wrote" in capsys.readouterr().out
     rec = read_recording(out)
     assert len(rec) == 401 and rec.metadata["subject"]["index"] == 3
@@ -23,10 +23,22 @@ def test_simulate_then_info(tmp_path, capsys):
         assert needle in text, needle
 
 
+def test_simulate_without_person_records_the_myoleg_person(tmp_path, capsys):
+    from exotwin.sim.myoleg import SERVO_JOINTS
+
+    out = tmp_path / "default.mcap"
+    assert main(["simulate", "--out", str(out), "--duration", "0.5", "--no-noise"]) == 0
+    rec = read_recording(out)
+    assert rec.metadata["person"] == "myoleg" and rec.human_joint_names == SERVO_JOINTS
+    assert rec.human_angle_rad is not None and rec.human_angle_rad.shape == (51, len(SERVO_JOINTS))
+    assert main(["info", str(out)]) == 0
+    assert "hip range" in capsys.readouterr().out
+
+
 def test_simulate_options(tmp_path, capsys):
     out = tmp_path / "s.mcap"
-    args = ["simulate", "--out", str(out), "--schedule", "0:1.0,2:0", "--terrain", "incline:5", "--duration", "3",
-            "--rate", "200", "--no-noise"]  # fmt: skip
+    args = ["simulate", "--person", "sagittal", "--out", str(out), "--schedule", "0:1.0,2:0", "--terrain", "incline:5",
+            "--duration", "3", "--rate", "200", "--no-noise"]  # fmt: skip
     assert main(args) == 0
     rec = read_recording(out)
     assert (
@@ -34,7 +46,10 @@ def test_simulate_options(tmp_path, capsys):
         and rec.metadata["terrain"] == "incline:5"
         and rec.metadata["noise"] is False
     )
-    assert main(["simulate", "--out", str(tmp_path / "n.mcap"), "--no-exo", "--duration", "1"]) == 0
+    assert (
+        main(["simulate", "--person", "sagittal", "--out", str(tmp_path / "n.mcap"), "--no-exo", "--duration", "1"])
+        == 0
+    )
     assert main(["info", str(tmp_path / "n.mcap"), "--json"]) == 0
     assert '"exo": false' in capsys.readouterr().out
 
@@ -53,7 +68,7 @@ def test_simulate_options(tmp_path, capsys):
     ],
 )
 def test_bad_input_is_one_line_naming_the_fix(tmp_path, capsys, args, needle):
-    code = main(["simulate", "--out", str(tmp_path / "x.mcap"), *args])
+    code = main(["simulate", "--person", "sagittal", "--out", str(tmp_path / "x.mcap"), *args])
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert len(err.splitlines()) == 1 and needle in err, err
@@ -89,11 +104,19 @@ def test_demo_quick_end_to_end(tmp_path, capsys):
     assert (tmp_path / "demo" / "demo.rrd").stat().st_size > 100_000
     for needle in ("Assist on vs Zero torque", "online R²", "Rerun recording", "where everything is"):
         assert needle in text, needle
+    # the default person (MyoLeg) with its muscles: gross and net metabolic rate of both conditions
+    assert rec.metadata["person"] == "myoleg" and assisted.metabolic_rate_w_kg is not None
+    table = text[text.index("gross metabolic") :].splitlines()
+    rows = {line.split("  ")[0].strip(): line.split() for line in table[2:4]}
+    for name in ("zero torque", "assist on"):
+        gross, net = float(rows[name][-3]), float(rows[name][-2])
+        assert 1.0 < net < gross < 15.0, (name, gross, net)  # W/kg, walking at 1.0 m/s
+    assert "gross metabolic rate by" in text and "net metabolic rate by" in text
 
 
 def test_estimate_mcap_and_csv(tmp_path, capsys):
     rec_path = tmp_path / "walk.mcap"
-    assert main(["simulate", "--out", str(rec_path), "--duration", "3"]) == 0
+    assert main(["simulate", "--person", "sagittal", "--out", str(rec_path), "--duration", "3"]) == 0
     out = tmp_path / "labelled.mcap"
     assert main(["estimate", str(rec_path), "--out", str(out), "--window", "20"]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]

@@ -70,7 +70,9 @@ def test_effort_metrics_need_strides_and_relative_change() -> None:
 
 @pytest.fixture(scope="module")
 def runs():
-    cfg = TwinConfig(duration_s=8.0, schedule=SpeedSchedule.constant(1.0), sensors=SensorConfig(enabled=False))
+    cfg = TwinConfig(
+        person="sagittal", duration_s=8.0, schedule=SpeedSchedule.constant(1.0), sensors=SensorConfig(enabled=False)
+    )
     law = CallablePolicy(lambda f: (0.0, 0.0), name="none")
     return {
         "noexo": run_condition(cfg, "noexo", skip_s=3.0),
@@ -89,9 +91,9 @@ def test_assist_with_a_zero_policy_equals_zero_torque(runs) -> None:
 
 def test_run_condition_rejects_unknown_conditions() -> None:
     with pytest.raises(ConfigError, match="condition must be one of"):
-        run_condition(TwinConfig(duration_s=1.0), "maybe")
+        run_condition(TwinConfig(person="sagittal", duration_s=1.0), "maybe")
     with pytest.raises(ConfigError, match="needs a policy"):
-        run_condition(TwinConfig(duration_s=1.0), "assist")
+        run_condition(TwinConfig(person="sagittal", duration_s=1.0), "assist")
 
 
 def test_online_accuracy_is_one_for_a_perfect_one_step_predictor(runs) -> None:

@@ -202,7 +202,7 @@ def test_policy_never_sees_nan_features_and_controller_rejects_bad_rate() -> Non
 
 # -- the loop on the twin ----------------------------------------------------------------------
 def _sim(duration: float = 3.0, **kw: object) -> SimBackend:
-    return SimBackend(TwinConfig(duration_s=duration, sensors=SensorConfig(enabled=False), **kw))  # type: ignore[arg-type]
+    return SimBackend(TwinConfig(person="sagittal", duration_s=duration, sensors=SensorConfig(enabled=False), **kw))  # type: ignore[arg-type]
 
 
 def test_run_loop_applies_commands_to_the_twin_and_records(tmp_path) -> None:

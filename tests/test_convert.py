@@ -26,7 +26,9 @@ FIELDS = ("time_s", "features", "motor_angle_rad", "motor_velocity_rad_s", "moto
 def walk(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A 1.5 s walk of the twin with its sensor noise (every topic `exotwin simulate` records)."""
     path = tmp_path_factory.mktemp("convert") / "walk.mcap"
-    simulate(TwinConfig(duration_s=1.5, sensors=SensorConfig(enabled=True), seed=3), path, progress=False)
+    simulate(
+        TwinConfig(person="sagittal", duration_s=1.5, sensors=SensorConfig(enabled=True), seed=3), path, progress=False
+    )
     return path
 
 

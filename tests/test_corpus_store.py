@@ -22,7 +22,7 @@ from exotwin.learn.train import TrainConfig, should_stream, train
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     d = tmp_path_factory.mktemp("corpus")
-    build_dataset(d, subjects=3, minutes=0.2, tasks=("walk-1.0",), seed=0, jobs=2, progress=False)
+    build_dataset(d, subjects=3, minutes=0.2, tasks=("walk-1.0",), seed=0, jobs=2, progress=False, person="sagittal")
     return d
 
 

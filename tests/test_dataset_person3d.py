@@ -1,4 +1,6 @@
-"""`exotwin dataset --person`: the 3D musculoskeletal person reaches the twin; the folder keeps one person."""
+"""`exotwin dataset`: the default person (MyoLeg, 3D musculoskeletal) reaches the twin, the
+sagittal one is there when asked for, and a folder keeps one person (a folder from before the
+person field is the sagittal person's)."""
 
 from __future__ import annotations
 
@@ -19,14 +21,14 @@ TINY = {"subjects": 1, "minutes": 0.05, "tasks": ("walk-1.0",), "seed": 3, "prog
 
 @pytest.fixture(scope="module")
 def myoleg_dataset(tmp_path_factory):
-    """One subject, one task, 3 s, of the MyoLeg person, built through the command line."""
+    """One subject, one task, 3 s, of the default person (MyoLeg), built through the command line."""
     out = tmp_path_factory.mktemp("ds3d")
-    args = ["dataset", "--out", str(out), "--person", "myoleg", "--subjects", "1", "--minutes", "0.05"]
+    args = ["dataset", "--out", str(out), "--subjects", "1", "--minutes", "0.05"]  # no --person: the default
     assert main([*args, "--tasks", "walk-1.0", "--seed", "3"]) == 0
     return out
 
 
-def test_person_myoleg_reaches_the_twin(myoleg_dataset):
+def test_the_default_person_myoleg_reaches_the_twin(myoleg_dataset):
     index = json.loads((myoleg_dataset / "index.json").read_text())
     assert index["person"] == "myoleg" and index["spec"]["person"] == "myoleg"
     rec = read_recording(myoleg_dataset / "recordings" / "s001_walk-1.0.mcap")
@@ -40,7 +42,7 @@ def test_person_myoleg_reaches_the_twin(myoleg_dataset):
 
 
 def test_same_seed_same_files(myoleg_dataset, tmp_path):
-    build_dataset(tmp_path, person="myoleg", **TINY)  # type: ignore[arg-type]
+    build_dataset(tmp_path, **TINY)  # type: ignore[arg-type]
     name = "recordings/s001_walk-1.0.mcap"
     assert (tmp_path / name).read_bytes() == (myoleg_dataset / name).read_bytes()
     assert (tmp_path / "index.json").read_text() == (myoleg_dataset / "index.json").read_text()
@@ -49,8 +51,9 @@ def test_same_seed_same_files(myoleg_dataset, tmp_path):
 def test_a_folder_of_another_person_is_refused(myoleg_dataset, capsys):
     before = (myoleg_dataset / "recordings" / "s001_walk-1.0.mcap").read_bytes()
     with pytest.raises(ConfigError, match="holds a dataset of the myoleg person, not sagittal"):
-        build_dataset(myoleg_dataset, **TINY)  # type: ignore[arg-type]
-    args = ["dataset", "--out", str(myoleg_dataset), "--subjects", "1", "--minutes", "0.05", "--tasks", "walk-1.0"]
+        build_dataset(myoleg_dataset, person="sagittal", **TINY)  # type: ignore[arg-type]
+    args = ["dataset", "--out", str(myoleg_dataset), "--person", "sagittal", "--subjects", "1", "--minutes", "0.05",
+            "--tasks", "walk-1.0"]  # fmt: skip
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "choose another --out" in err
@@ -61,13 +64,22 @@ def test_an_interrupted_folder_keeps_its_person(tmp_path):
     line = {"spec_digest": "x", "person": "myoleg", "entry": {"file": "s001_walk-1.0.mcap"}}
     (tmp_path / JOURNAL).write_text(json.dumps(line) + "\n")  # a run stopped before its index
     with pytest.raises(ConfigError, match="myoleg person, not sagittal"):
+        build_dataset(tmp_path, person="sagittal", **TINY)  # type: ignore[arg-type]
+    old = {"spec_digest": "x", "entry": {"file": "s001_walk-1.0.mcap"}}  # from before the person field
+    (tmp_path / JOURNAL).write_text(json.dumps(old) + "\n")
+    with pytest.raises(ConfigError, match="sagittal person, not myoleg"):
         build_dataset(tmp_path, **TINY)  # type: ignore[arg-type]
 
 
-def test_sagittal_is_the_default_and_keeps_its_digest(tmp_path):
-    index = build_dataset(tmp_path, **TINY)  # type: ignore[arg-type]
+def test_sagittal_keeps_its_digest_and_an_old_index_reads_as_sagittal(tmp_path):
+    index = build_dataset(tmp_path, person="sagittal", **TINY)  # type: ignore[arg-type]
     assert index["person"] == "sagittal" and "person" not in index["spec"]  # digest as before persons
     assert "person" not in read_recording(tmp_path / "recordings" / "s001_walk-1.0.mcap").metadata
+    old = {k: v for k, v in index.items() if k != "person"}  # an index written before the field
+    (tmp_path / "index.json").write_text(json.dumps(old))
+    with pytest.raises(ConfigError, match="holds a dataset of the sagittal person, not myoleg"):
+        build_dataset(tmp_path, **TINY)  # type: ignore[arg-type]
+    assert build_dataset(tmp_path, person="sagittal", **TINY)["spec_digest"] == index["spec_digest"]  # reused
 
 
 def test_unknown_person_is_one_line(tmp_path, capsys):

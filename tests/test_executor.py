@@ -28,7 +28,7 @@ from exotwin.jobs import executor as ex_mod
 from exotwin.jobs.dataset import JOURNAL, build_dataset
 from exotwin.jobs.executor import Executor, LocalExecutor, make_executor
 
-SMALL: dict[str, Any] = {"subjects": 2, "minutes": 0.1, "tasks": ("walk-1.0",), "seed": 3}
+SMALL: dict[str, Any] = {"subjects": 2, "minutes": 0.1, "tasks": ("walk-1.0",), "seed": 3, "person": "sagittal"}
 
 
 def mcap_payloads(folder: Path) -> dict[str, list[tuple[str, int, bytes]]]:

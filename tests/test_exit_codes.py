@@ -13,8 +13,8 @@ from exotwin.io import read_recording
 def test_sigterm_ends_run_with_its_own_exit_code_and_keeps_the_recording(tmp_path) -> None:
     out = tmp_path / "terminated.mcap"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "exotwin", "run", "--backend", "sim", "--model", "zero", "--duration", "3000",
-         "--no-noise", "--quiet", "--record", str(out)],
+        [sys.executable, "-m", "exotwin", "run", "--backend", "sim", "--person", "sagittal", "--model", "zero",
+         "--duration", "3000", "--no-noise", "--quiet", "--record", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:

@@ -41,7 +41,10 @@ def test_paper_spec_reproduces_the_mjcf_exactly():
 
 
 def test_paper_spec_twin_is_bit_identical_and_metadata_unchanged():
-    default, explicit = TwinConfig(duration_s=1.0), TwinConfig(duration_s=1.0, exo_spec=ExoSpec.paper())
+    default, explicit = (
+        TwinConfig(person="sagittal", duration_s=1.0),
+        TwinConfig(person="sagittal", duration_s=1.0, exo_spec=ExoSpec.paper()),
+    )
     a, b = _trace(default), _trace(explicit)
     for key in a:
         assert np.array_equal(a[key], b[key], equal_nan=True), key
@@ -63,7 +66,7 @@ def test_paper_numbers_follow_from_the_spec():
 def test_example_spec_changes_mass_inertia_limits_and_sites():
     spec = ExoSpec.from_toml(EXAMPLE)
     assert spec.actuator == AK70_10 and spec.clip_nm == 20.0
-    twin = Twin(TwinConfig(duration_s=1.0, exo_spec=spec))
+    twin = Twin(TwinConfig(person="sagittal", duration_s=1.0, exo_spec=spec))
     m = twin.model
     body = {n: m.body(P + n) for n in ("waist", "thigh_left", "thigh_right")}
     assert body["waist"].mass[0] == pytest.approx(4.0)
@@ -84,7 +87,10 @@ def test_example_spec_changes_mass_inertia_limits_and_sites():
     assert twin.torque_limit.peak_nm == 20.0
     assert twin.torque_limit.no_load_speed_rad_s == pytest.approx(480 * 2 * math.pi / 60)
     assert twin._sensor_model.config.encoder.torque_range_nm == 25.0
-    assert Twin(TwinConfig(duration_s=1.0))._sensor_model.config.encoder.torque_range_nm == AK80_9.peak_torque_nm
+    assert (
+        Twin(TwinConfig(person="sagittal", duration_s=1.0))._sensor_model.config.encoder.torque_range_nm
+        == AK80_9.peak_torque_nm
+    )
 
 
 def test_exo_params_of_a_spec_follow_its_thigh_link():
@@ -102,7 +108,7 @@ def test_exo_params_of_a_spec_follow_its_thigh_link():
 
 def test_twin_runs_with_a_spec_and_clips_to_its_actuator():
     spec = ExoSpec.from_toml(EXAMPLE)
-    twin = Twin(TwinConfig(duration_s=3.0, exo_spec=spec))
+    twin = Twin(TwinConfig(person="sagittal", duration_s=3.0, exo_spec=spec))
     twin.reset()
     trace = twin.run_zero_torque(150)
     assert np.all(np.isfinite(trace.accel_imu_m_s2)) and np.all(np.isfinite(trace.motor_angle_rad))
@@ -120,7 +126,9 @@ def test_round_trip_and_actuator_overrides():
 
 def test_simulate_with_exo_option_records_the_spec(tmp_path, capsys):
     out = tmp_path / "ak70.mcap"
-    assert main(["simulate", "--exo", str(EXAMPLE), "--duration", "1", "--no-noise", "--out", str(out)]) == 0
+    args = ["simulate", "--person", "sagittal", "--exo", str(EXAMPLE), "--duration",
+            "1", "--no-noise", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
     meta = read_recording(out).metadata
     assert meta["exo_spec"]["name"] == "ak70-long-bar" and meta["exo_spec"]["actuator"]["name"] == "AK70-10"
     bad = tmp_path / "bad.toml"

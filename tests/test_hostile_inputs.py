@@ -135,6 +135,9 @@ OUTPUTS = st.sampled_from(["out.mcap", "out.csv", "out.rrd", "out.onnx", "out.js
 MODELS = st.sampled_from(["zero", "model", "step.onnx", "walk.mcap", "a_folder", "missing_model", "motors.csv"])
 
 
+SAGITTAL = ("--person", "sagittal")  # the twin's commands on the fast person: these cases test the arguments
+
+
 @st.composite
 def argvs(draw: st.DrawFn) -> list[str]:
     kind = draw(st.sampled_from(["info", "estimate", "view", "run", "simulate", "dataset", "train", "evaluate", "export", "regress", "experiment", "bridge-sim", "convert", "identify"]))  # fmt: skip
@@ -165,7 +168,7 @@ def argvs(draw: st.DrawFn) -> list[str]:
                   "--task": st.sampled_from(["fly", "", "WALK"]), "--controller": MODELS,
                   "--subject": BAD_INTS, "--seed": BAD_INTS}  # fmt: skip
         value = draw(values.get(flag, BAD_NUMBERS))
-        return ["simulate", "--out", draw(OUTPUTS), "--duration", "0.2", flag, value]
+        return ["simulate", *SAGITTAL, "--out", draw(OUTPUTS), "--duration", "0.2", flag, value]
     if kind == "dataset":
         flag = draw(
             st.sampled_from(["--subjects", "--minutes", "--jobs", "--tasks", "--gain-range", "--subject-ids", "--seed"])
@@ -173,6 +176,7 @@ def argvs(draw: st.DrawFn) -> list[str]:
         value = draw(st.sampled_from(["nan", "-1", "0", "x", "walk-9", "1,nan", "5,1", ",", "1e9", "-3,2"]))
         return [
             "dataset",
+            *SAGITTAL,
             "--out",
             draw(st.sampled_from(["ds", "walk.mcap", "a_folder/ds"])),
             "--minutes",
@@ -193,6 +197,7 @@ def argvs(draw: st.DrawFn) -> list[str]:
     if kind == "regress":
         return [
             "regress",
+            *SAGITTAL,
             draw(st.sampled_from(["walk.mcap", "a_folder", "missing_model", "motors.csv"])),
             "--open-loop-only",
         ]
@@ -202,7 +207,7 @@ def argvs(draw: st.DrawFn) -> list[str]:
             draw(st.sampled_from(["speeds", "models", "nope"])),
             draw(st.sampled_from(["--bogus", "--out", "--model"])),
         ]
-    return ["bridge-sim", *draw(st.sampled_from([["--port", "-1"], ["--port", "70000"], ["--port", "x"], ["--host", "300.1.1.1"], ["--host", "8.8.8.8"], ["--rate", "nan"], ["--duration", "nan"]]))]  # fmt: skip
+    return ["bridge-sim", *SAGITTAL, *draw(st.sampled_from([["--port", "-1"], ["--port", "70000"], ["--port", "x"], ["--host", "300.1.1.1"], ["--host", "8.8.8.8"], ["--rate", "nan"], ["--duration", "nan"]]))]  # fmt: skip
 
 
 def _resolve(argv: list[str], case: Case) -> list[str]:

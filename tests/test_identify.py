@@ -106,7 +106,7 @@ def test_a_free_swing_needs_the_inertia() -> None:
 
 def test_refusals_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     walk = tmp_path / "walk.mcap"
-    simulate(TwinConfig(duration_s=1.0), walk, progress=False)  # motors at zero torque, worn
+    simulate(TwinConfig(person="sagittal", duration_s=1.0), walk, progress=False)  # motors at zero torque, worn
     t = np.arange(3000) * 0.01
     w, a = 2 * np.pi, 0.15
     single = a * np.sin(w * t)  # one frequency, a small swing: inertia and gravity move together

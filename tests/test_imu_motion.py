@@ -43,7 +43,9 @@ def test_accelerometers_converge_with_the_physics_step():
     """The sagittal twin's accelerometers at 1 kHz and 2 kHz against 4 kHz: within 3 % and 1.5 %
     of each channel's signal (std), the error shrinking with the step (MuJoCo's accelerometer
     sensor under implicitfast was 16 % off at 1 kHz)."""
-    walk = TwinConfig(duration_s=2.5, schedule=SpeedSchedule.constant(1.0), sensors=SensorConfig(enabled=False))
+    walk = TwinConfig(
+        person="sagittal", duration_s=2.5, schedule=SpeedSchedule.constant(1.0), sensors=SensorConfig(enabled=False)
+    )
     runs = {}
     for hz in (1000.0, 2000.0, 4000.0):
         twin = make_twin(replace(walk, physics_hz=hz))

@@ -18,7 +18,8 @@ from exotwin.learn.train import TrainConfig, train
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     d = tmp_path_factory.mktemp("ds")
-    build_dataset(d, subjects=4, minutes=0.4, tasks=("walk-1.0", "walk-1.4"), seed=0, jobs=2, progress=False)
+    build_dataset(d, subjects=4, minutes=0.4, tasks=("walk-1.0", "walk-1.4"), seed=0, jobs=2, progress=False,
+                  person="sagittal")  # fmt: skip
     return d
 
 
@@ -26,7 +27,8 @@ def test_dataset_index_reuse_and_targets(dataset):
     index = json.loads((dataset / "index.json").read_text())
     assert len(index["recordings"]) == 8 and index["t_p"] == 1
     mtime = (dataset / "recordings" / "s001_walk-1.0.mcap").stat().st_mtime_ns
-    build_dataset(dataset, subjects=4, minutes=0.4, tasks=("walk-1.0", "walk-1.4"), seed=0, progress=False)
+    build_dataset(dataset, subjects=4, minutes=0.4, tasks=("walk-1.0", "walk-1.4"), seed=0, progress=False,
+                  person="sagittal")  # fmt: skip
     assert (dataset / "recordings" / "s001_walk-1.0.mcap").stat().st_mtime_ns == mtime  # reused, not redone
     seqs = load_sequences(dataset)
     s = seqs[0]
@@ -94,7 +96,9 @@ def test_bad_inputs(dataset, tmp_path):
 
 def test_cli_dataset_train_evaluate(tmp_path, capsys):
     d = tmp_path / "ds"
-    assert main(["dataset", "--out", str(d), "--subjects", "2", "--minutes", "0.2", "--tasks", "walk-1.4"]) == 0
+    args = ["dataset", "--person", "sagittal", "--out", str(d), "--subjects",
+            "2", "--minutes", "0.2", "--tasks", "walk-1.4"]  # fmt: skip
+    assert main(args) == 0
     assert main(["train", str(d), "--out", str(tmp_path / "m"), "--epochs", "1", "--lr", "1e-3"]) == 0
     assert main(["evaluate", str(tmp_path / "m"), str(d), "--json", str(tmp_path / "e.json")]) == 0
     assert main(["export", str(tmp_path / "m"), "--out", str(tmp_path / "w.onnx")]) == 0
@@ -127,7 +131,7 @@ def test_assisted_collection_and_fine_tuning(dataset, tmp_path):
     train(dataset, base, TrainConfig(epochs=1, threads=1, model_kwargs={"channels": 16}), progress=False)
     assisted = tmp_path / "assisted"
     index = build_dataset(assisted, subjects=1, minutes=0.1, tasks=("walk-1.0",), seed=0, progress=False,
-                          controller=str(base), gain_range=(2.0, 2.0), subject_ids=(2,))  # fmt: skip
+                          controller=str(base), gain_range=(2.0, 2.0), subject_ids=(2,), person="sagittal")  # fmt: skip
     entry = index["recordings"][0]
     assert entry["subject"] == 2 and entry["gain"] == 2.0 and entry["controller"] == str(base)
     rec = read_recording(assisted / "recordings" / entry["file"])

@@ -87,7 +87,7 @@ def test_imu_at_rest_reads_plus_g_on_its_up_axis(exo_model):
 @pytest.mark.parametrize("terrain", TERRAINS, ids=str)
 @pytest.mark.parametrize("exo", [True, False], ids=["exo", "no-exo"])
 def test_every_scene_compiles_and_steps_without_warnings(terrain, exo):
-    twin = Twin(TwinConfig(terrain=terrain, exo=exo, duration_s=1.0))
+    twin = Twin(TwinConfig(person="sagittal", terrain=terrain, exo=exo, duration_s=1.0))
     twin.reset()
     trace = twin.run_zero_torque(100)
     warnings = {mujoco.mjtWarning(i).name: int(twin.data.warning[i].number) for i in range(len(twin.data.warning))}
@@ -159,7 +159,7 @@ def test_twin_finds_its_elements_by_name_not_by_order(monkeypatch):
     np.testing.assert_array_equal(shifted.feet, plain.feet + 1)
     np.testing.assert_array_equal(shifted.s_ideal, plain.s_ideal + 1)
     np.testing.assert_array_equal(shifted.exo_vel_in_state, plain.exo_vel_in_state + 2)  # after one more qpos
-    cfg = TwinConfig(duration_s=1.5)
+    cfg = TwinConfig(person="sagittal", duration_s=1.5)
     reference = Twin(cfg)
     reference.reset()
     expected = [reference.step(4.0, -2.0) for _ in range(120)]

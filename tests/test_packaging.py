@@ -44,7 +44,7 @@ def test_wheel_carries_models_and_kernel(tmp_path):
         "from exotwin.sim import TwinConfig\n"
         "from exotwin.jobs.simulate import simulate\n"
         "assert abs(ExoParams.from_mjcf().inertia_kg_m2 - 0.0156) < 1e-6\n"
-        "tr = simulate(TwinConfig(duration_s=0.5), progress=False)\n"
+        "tr = simulate(TwinConfig(person='sagittal', duration_s=0.5), progress=False)\n"
         "from exotwin.experiments import EXPERIMENTS, run_experiment\n"
         "from exotwin.experiments._common import default_results_dir\n"
         "from exotwin.errors import ConfigError\n"

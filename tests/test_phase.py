@@ -181,7 +181,7 @@ def test_short_dropouts_coast_and_long_ones_restart() -> None:
 
 
 def test_twin_run_with_the_device_dynamics() -> None:
-    tr = simulate(TwinConfig(duration_s=15.0, seed=2), progress=False)
+    tr = simulate(TwinConfig(person="sagittal", duration_s=15.0, seed=2), progress=False)
     t, q, v, truth = tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s, tr.phase
     walking = tr.speed_m_s >= 0.3
     off_rms, off_cov = circular_rms_pct(offline_phase(t, q, v), truth, np.repeat(walking[:, None], 2, axis=1))

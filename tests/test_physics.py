@@ -13,7 +13,7 @@ from .conftest import walk_config
 
 
 def _stand(noise: bool = False, duration: float = 3.0) -> TwinConfig:
-    return TwinConfig(task="stand", duration_s=duration, sensors=SensorConfig(enabled=noise))
+    return TwinConfig(person="sagittal", task="stand", duration_s=duration, sensors=SensorConfig(enabled=noise))
 
 
 def test_imus_read_gravity_while_standing():
@@ -99,12 +99,12 @@ def test_assistance_reduces_the_persons_hip_effort():
 
 def test_rates_must_divide():
     with pytest.raises(ConfigError, match="divide"):
-        TwinConfig(control_hz=300.0)
-    assert TwinConfig(control_hz=200.0).substeps == 5
+        TwinConfig(person="sagittal", control_hz=300.0)
+    assert TwinConfig(person="sagittal", control_hz=200.0).substeps == 5
 
 
 def test_run_longer_than_planned_is_refused():
-    twin = Twin(TwinConfig(duration_s=0.5, schedule=SpeedSchedule.constant(1.0)))
+    twin = Twin(TwinConfig(person="sagittal", duration_s=0.5, schedule=SpeedSchedule.constant(1.0)))
     twin.reset()
     with pytest.raises(ConfigError, match="duration"):
         twin.run_zero_torque(300)
@@ -114,7 +114,9 @@ def test_run_longer_than_planned_is_refused():
 def test_stance_knee_does_not_buckle_near_full_extension(subject, until_s):
     # these subjects' knee plans touch the floor at 0 rad in mid-stance; with a sharp corner a
     # feed-forward knot next to it made the stance leg buckle (13-17 rad/s, 17-22 N·m at the cuff)
-    cfg = TwinConfig(subject=sample_subject(subject), duration_s=until_s, schedule=SpeedSchedule.constant(1.4))
+    cfg = TwinConfig(
+        person="sagittal", subject=sample_subject(subject), duration_s=until_s, schedule=SpeedSchedule.constant(1.4)
+    )
     twin = Twin(cfg)
     twin.reset()
     trace = twin.run_zero_torque(round(until_s * cfg.control_hz) - 1)

@@ -100,14 +100,17 @@ def test_onnx_streaming_policy_equals_numpy_streaming(tmp_path) -> None:
 def test_cli_run_sim_and_simulate_with_controller(tmp_path, capsys) -> None:
     d, _, _ = _model_dir(tmp_path, "tcn", channels=8)
     rec = tmp_path / "run.mcap"
-    code = main(["run", "--model", str(d), "--duration", "3", "--record", str(rec), "--speed", "1.2", "--quiet"])
+    code = main(["run", "--person", "sagittal", "--model", str(d), "--duration", "3", "--record", str(rec),
+                 "--speed", "1.2", "--quiet"])  # fmt: skip
     out = capsys.readouterr().out
     assert code in (0, 3) and "300 ticks at 100 Hz" in out
     r = read_recording(rec)
     assert len(r) == 300 and r.controller is not None and r.metadata["controller"] == "tcn"
     assert r.metadata["safety"]["max_torque_nm"] == 12.0
     sim = tmp_path / "sim.mcap"
-    assert main(["simulate", "--out", str(sim), "--controller", str(d), "--duration", "2", "--max-torque", "4"]) == 0
+    args = ["simulate", "--person", "sagittal", "--out", str(sim), "--controller", str(d), "--duration", "2",
+            "--max-torque", "4"]  # fmt: skip
+    assert main(args) == 0
     r2 = read_recording(sim)
     assert r2.metadata["safety"]["max_torque_nm"] == 4.0 and r2.prediction_nm is not None
     assert main(["run", "--backend", f"replay:{rec}", "--model", str(d), "--duration", "2", "--quiet"]) in (0, 3)
@@ -116,7 +119,7 @@ def test_cli_run_sim_and_simulate_with_controller(tmp_path, capsys) -> None:
 def test_cli_run_over_tcp_with_an_onnx_model(tmp_path, capsys) -> None:
     torch.manual_seed(0)
     export_onnx(TCN(channels=8).eval(), _norm(), tmp_path / "s.onnx", streaming=True)
-    with BridgeSim(TwinConfig(duration_s=60, sensors=SensorConfig(enabled=False))) as server:
+    with BridgeSim(TwinConfig(person="sagittal", duration_s=60, sensors=SensorConfig(enabled=False))) as server:
         code = main(["run", "--backend", f"tcp:127.0.0.1:{server.port}", "--model", str(tmp_path / "s.onnx"),
                      "--duration", "0.5", "--quiet"])  # fmt: skip
     out = capsys.readouterr().out
@@ -128,7 +131,7 @@ def test_cli_run_over_tcp_with_an_onnx_model(tmp_path, capsys) -> None:
     [
         (["--model", "zero", "--backend", "bogus"], "expected sim, replay:FILE"),
         (["--model", "zero", "--backend", "tcp:nowhere"], "HOST:PORT"),
-        (["--model", "zero", "--max-torque", "30"], "AK80-9 peak"),
+        (["--model", "zero", "--max-torque", "30", "--person", "sagittal"], "AK80-9 peak"),
         (["--model", "/no/such/model"], "model folder"),
         (["--model", "ONNX", "--backend", "can:vcan-x", "--interface", "virtual"], "no IMU source"),
         (["--model", "zero", "--backend", "replay:"], "needs a recording"),

@@ -105,7 +105,8 @@ def test_dataset_on_the_cluster_matches_a_local_build(
     assert set(cluster["timings"]) == {"head", "node"}
     t0 = time.perf_counter()
     argv = ["dataset", "--out", str(tmp_path), "--subjects", "2", "--minutes", "0.1", "--tasks", "walk-1.0",
-            "--seed", str(SMALL["seed"]), "--executor", "ray", "--ray-address", cluster["address"]]  # fmt: skip
+            "--seed", str(SMALL["seed"]), "--person", SMALL["person"], "--executor", "ray",
+            "--ray-address", cluster["address"]]  # fmt: skip
     assert main(argv) == 0, capsys.readouterr().err
     out = capsys.readouterr().out
     assert "2 labelled recordings" in out and "executor ray, 2 worker(s)" in out and "dataset: 2 tasks" in out
@@ -118,7 +119,7 @@ def test_a_sweep_spreads_over_both_nodes(cluster: dict[str, Any], monkeypatch: p
     monkeypatch.setenv("EXOTWIN_CACHE", str(cluster["root"] / "driver-cache"))
     with RayExecutor(cluster["address"]) as ex:
         assert ex.workers == 2
-        paths = regress.suite_paths(ex)
+        paths = regress.suite_paths(ex, person="sagittal")
         nodes = {st.node for st in ex.stats}
         summary = ex.summary()
     assert set(paths) == set(regress.CASES) and all(p.is_file() for p in paths.values())
@@ -128,7 +129,7 @@ def test_a_sweep_spreads_over_both_nodes(cluster: dict[str, Any], monkeypatch: p
     # the cluster runs Ray's default worker priority, nice 15 above ours (at most 19): the summary says so
     assert ex.worker_niceness == min(19, os.nice(0) + 15), summary
     assert f"ray workers ran at nice {ex.worker_niceness}, below this process's {os.nice(0)}" in summary
-    assert paths["stop"].read_bytes() == regress._simulate_case("stop")  # the same bytes as here
+    assert paths["stop"].read_bytes() == regress._simulate_case("stop", "sagittal")  # the same bytes as here
 
 
 def test_a_worker_killed_mid_task_is_retried(cluster: dict[str, Any], tmp_path: Path) -> None:

@@ -9,7 +9,9 @@ import pytest
 
 from exotwin.cli import main
 from exotwin.control import CallablePolicy
+from exotwin.errors import ConfigError
 from exotwin.jobs import regress
+from exotwin.testing import assert_assistance_unchanged
 
 
 def law(scale: float = 1.0, shift: float = 0.0) -> CallablePolicy:
@@ -60,3 +62,24 @@ def test_cli_regress_update_then_check(tmp_path, capsys) -> None:
     out = capsys.readouterr().out
     assert "6/6 unchanged" in out and "PASS" in out
     assert (tmp_path / "regress.png").stat().st_size > 10_000
+
+
+def test_a_baseline_is_checked_only_against_its_own_persons_cycles(tmp_path, capsys) -> None:
+    sagittal = ["regress", "zero", "--baseline", str(tmp_path), "--open-loop-only", "--person", "sagittal"]
+    assert main([*sagittal, "--update"]) == 0
+    baseline = json.loads((tmp_path / "regress_baseline.json").read_text())
+    assert baseline["person"] == "sagittal"
+    assert main(sagittal) == 0
+    capsys.readouterr()
+    assert main(["regress", "zero", "--baseline", str(tmp_path), "--open-loop-only"]) == 2  # the default: MyoLeg
+    err = capsys.readouterr().err.strip()
+    assert (
+        len(err.splitlines()) == 1
+        and "sagittal person's gait cycles, not the myoleg" in err
+        and "--person sagittal" in err
+    )
+    del baseline["person"]  # a baseline from before the field: the sagittal person's
+    (tmp_path / "regress_baseline.json").write_text(json.dumps(baseline))
+    with pytest.raises(ConfigError, match="measured on the sagittal person's"):
+        assert_assistance_unchanged("zero", tmp_path)  # the default person's cycles
+    assert main(sagittal) == 0

@@ -94,13 +94,22 @@ def test_dlpf_settings_are_the_register_maps_and_bad_ones_are_one_line_errors() 
     with pytest.raises(ConfigError, match="needs a physics rate above 500 Hz, got 500 Hz"):
         SensorModel(SensorConfig(imu=ImuModel(gyro_dlpf_hz=250.0)), 100.0, 500.0)
     with pytest.raises(ConfigError, match="physics rate"):
-        make_twin(TwinConfig(duration_s=1.0, physics_hz=200.0, sensors=SensorConfig(imu=ImuModel(gyro_dlpf_hz=184.0))))
+        make_twin(
+            TwinConfig(
+                person="sagittal",
+                duration_s=1.0,
+                physics_hz=200.0,
+                sensors=SensorConfig(imu=ImuModel(gyro_dlpf_hz=184.0)),
+            )
+        )
 
 
 def test_the_twin_samples_the_imus_through_the_dlpf() -> None:
     """The sagittal twin's thigh pitch rate with the DLPF is the instantaneous one delayed by
     about the filter's 5.5 ms (and smoothed); stepping and rolling out give the same samples."""
-    walk = TwinConfig(duration_s=3.0, schedule=SpeedSchedule.constant(1.0), sensors=SensorConfig(enabled=False))
+    walk = TwinConfig(
+        person="sagittal", duration_s=3.0, schedule=SpeedSchedule.constant(1.0), sensors=SensorConfig(enabled=False)
+    )
     runs = {}
     for name, imu in (("dlpf", ImuModel()), ("instant", INSTANT)):
         twin = make_twin(replace(walk, sensors=replace(walk.sensors, imu=imu)))

@@ -138,13 +138,43 @@ def test_the_recording_carries_every_joint_by_name(tmp_path: Path) -> None:
     assert all(name.encode() in messages[0] for name in SERVO_JOINTS)  # CDR strings, in each message
 
 
+def test_twins_from_the_cached_person_share_no_state_and_match_a_fresh_build(walk: TwinTrace) -> None:
+    from exotwin.sim import myoleg
+
+    a, b = make_twin(WALK), make_twin(WALK)  # the fixture's build made the person: both from the cache
+    assert isinstance(a, Twin3D) and isinstance(b, Twin3D)
+    assert a.person3d.spec is not b.person3d.spec and a.person3d.model is not b.person3d.model
+    assert a.model is not b.model and a.person3d.home is not b.person3d.home
+    home = b.person3d.home.copy()
+    assert np.abs(home).max() > 0.0
+    a.person3d.model.opt.timestep = 0.005
+    a.person3d.home[:] = 0.0
+    a.person3d.spec.worldbody.add_site(name="only_in_a")
+    assert b.person3d.model.opt.timestep == 0.001
+    np.testing.assert_array_equal(b.person3d.home, home)
+    again = myoleg.build_person3d(WALK.subject, exo=True, coupling=WALK.coupling, muscles=False)
+    assert all(site.name != "only_in_a" for site in again.spec.sites)
+    # a twin of the cached person walks bit for bit as the fixture's and as one built afresh
+    first = b.reset()
+    cached = TwinTrace.concatenate([TwinTrace.from_samples([first]), b.run_zero_torque(150)])
+    myoleg._PERSON_CACHE.clear()
+    fresh = make_twin(WALK)
+    first = fresh.reset()
+    rebuilt = TwinTrace.concatenate([TwinTrace.from_samples([first]), fresh.run_zero_torque(150)])
+    for k, v in vars(walk).items():
+        np.testing.assert_array_equal(vars(cached)[k], v, err_msg=k)
+        np.testing.assert_array_equal(vars(rebuilt)[k], v, err_msg=k)
+
+
 def test_a_bad_person_is_a_one_line_config_error() -> None:
     with pytest.raises(ConfigError, match="unknown person 'opensim': choose one of sagittal, myoleg") as err:
         TwinConfig(person="opensim")
     assert "\n" not in str(err.value)
     with pytest.raises(ConfigError, match="make_twin"):
         Twin(TwinConfig(person="myoleg"))
-    assert "person" not in TwinConfig().to_dict()  # the sagittal person's metadata stays as it was
+    assert "person" not in TwinConfig(person="sagittal").to_dict()  # the sagittal person's metadata stays as it was
+    assert TwinConfig().person == "myoleg" and TwinConfig().to_dict()["person"] == "myoleg"  # the default person
+    assert isinstance(make_twin(TwinConfig(duration_s=0.5)), Twin3D)
 
 
 def test_the_derived_ground_reaction_balances_the_planned_motion() -> None:

@@ -103,7 +103,8 @@ def test_the_view_renders_in_a_real_browser(recordings, tmp_path) -> None:
 
 def test_run_streams_a_live_view(tmp_path) -> None:
     rrd = tmp_path / "live.rrd"
-    assert main(["run", "--model", "zero", "--duration", "1", "--quiet", "--rerun-save", str(rrd)]) == 0
+    args = ["run", "--person", "sagittal", "--model", "zero", "--duration", "1", "--quiet", "--rerun-save", str(rrd)]
+    assert main(args) == 0
     text = _entities(rrd)
     for entity in ("/live/hip_angle_deg/left", "/live/torque_nm/command_right", "/live/controller/gain"):
         assert entity in text, entity

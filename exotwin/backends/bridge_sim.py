@@ -67,7 +67,8 @@ class BridgeSim:
     """The twin behind the bridge protocol on `host:port` (port 0: pick a free one).
 
     Args:
-        config: the twin run served to each client (duration caps a session).
+        config: the twin run served to each client (duration caps a session; default: the
+            default person, an hour). Its person is built here, before the bridge listens.
         host, port: where to listen.
         lockstep: wait for each command (deterministic) instead of ticking on the clock.
         watchdog_s: zero torque when no command arrived for this long, s (the torque watchdog).
@@ -87,6 +88,10 @@ class BridgeSim:
         connection_timeout_s: float = 1.0,
     ) -> None:
         self.config = config or TwinConfig(duration_s=3600.0)
+        # build the person now, not when a client connects: the MyoLeg person takes seconds to
+        # build the first time (then `build_person3d` hands out copies), longer than a host
+        # waits for its first sensor frame
+        make_twin(self.config)
         self.lockstep = lockstep
         self.watchdog_s = watchdog_s
         self.connection_timeout_s = connection_timeout_s

@@ -60,8 +60,8 @@ def open_backend(
 
     Args:
         spec: ``sim`` | ``replay:FILE.mcap`` | ``tcp:HOST:PORT`` | ``can:CHANNEL``.
-        twin_config: the twin's configuration for ``sim`` (default `TwinConfig()`; the
-            exoskeleton is always worn).
+        twin_config: the twin's configuration for ``sim`` (default `TwinConfig()`: the
+            default person, MyoLeg; the exoskeleton is always worn).
         rate_hz: control rate of the hardware backends, Hz.
         can: the CAN settings (`CanConfig`); the spec's channel and `rate_hz` replace its own.
         imu: IMU source for ``can`` (``tcp:HOST:PORT`` or ``static``).

@@ -34,7 +34,8 @@ class SimBackend(Backend):
     """The twin as a backend: each `command` advances the simulation by one control period.
 
     Args:
-        config: the run (the person, task, terrain, rates, sensors); must include the exo.
+        config: the run (the person, task, terrain, rates, sensors); must include the exo
+            (default `TwinConfig()`: the default person, MyoLeg).
 
     Attributes:
         twin: the underlying Twin; `last_sample` holds the ground truth of the latest tick.

@@ -6,11 +6,14 @@ import argparse
 import time
 
 from exotwin.cli.options import (
+    PERSON_CHOICES,
+    PERSON_HELP,
     add_executor_options,
     executor_from_args,
     finite_float,
     int_list,
     int_range,
+    person_from_args,
     positive_float,
 )
 from exotwin.errors import ConfigError
@@ -29,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", default=None, help="collect with this model in the loop (default: zero torque)")
     p.add_argument("--gain-range", default="0,4", help="with --controller: assistance gain drawn per recording")
     p.add_argument("--subject-ids", default=None, help="comma-separated subjects instead of 1..N")
-    p.add_argument("--person", choices=("sagittal", "myoleg"), default="sagittal", help="the person: sagittal (planar, default) | myoleg (3D musculoskeletal)")  # fmt: skip
+    p.add_argument("--person", choices=PERSON_CHOICES, default=None, help=PERSON_HELP)
     add_executor_options(p)
     p.set_defaults(run=run)
 
@@ -45,15 +48,16 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--gain-range must be LOW,HIGH (finite numbers), got {args.gain_range!r}") from None
     if not 0.0 <= lo <= hi <= 20.0:
         raise ConfigError(f"--gain-range must be LOW,HIGH with 0 <= LOW <= HIGH <= 20, got {args.gain_range!r}")
+    person = person_from_args(args)
     t0 = time.perf_counter()
     with executor_from_args(args) as executor:
         index = build_dataset(args.out, args.subjects, args.minutes, tasks, args.seed, args.jobs, progress=None,
                               controller=args.controller, gain_range=(lo, hi), subject_ids=ids,
-                              executor=executor, person=args.person)  # fmt: skip
+                              executor=executor, person=person)  # fmt: skip
         summary = executor.summary()
     n = len(index["recordings"])
     hours = sum(e["duration_s"] for e in index["recordings"]) / 3600
-    print(f"dataset {args.out}: {n} labelled recordings, {hours:.2f} h, {args.person} person, {time.perf_counter() - t0:.1f} s")  # fmt: skip
+    print(f"dataset {args.out}: {n} labelled recordings, {hours:.2f} h, {person} person, {time.perf_counter() - t0:.1f} s")  # fmt: skip
     if summary:
         print(summary)
     return 0

@@ -154,6 +154,24 @@ def output_path(
     return p
 
 
+PERSON_CHOICES = ("myoleg", "sagittal")
+PERSON_HELP = (
+    "the person: myoleg (3D musculoskeletal, 80 muscles; the default) | sagittal (planar, about 70x real time: "
+    "the fast option for quick checks; the default with --exo, as only it wears another device so far)"
+)
+
+
+def person_from_args(args: argparse.Namespace) -> str:
+    """`--person`, or when it was not given the default person (`exotwin.sim.config.DEFAULT_PERSON`),
+    or the sagittal person with `--exo` (only it wears an `ExoSpec` device so far)."""
+    from exotwin.sim.config import DEFAULT_PERSON
+
+    person = getattr(args, "person", None)
+    if person is None:
+        return "sagittal" if getattr(args, "exo", None) is not None else DEFAULT_PERSON
+    return str(person)
+
+
 def add_sim_options(p: argparse.ArgumentParser, duration_s: float) -> None:
     """The twin's options: speed or schedule, terrain, task, duration, subject, seed, rate, noise, device,
     person and muscles."""
@@ -168,8 +186,8 @@ def add_sim_options(p: argparse.ArgumentParser, duration_s: float) -> None:
     g.add_argument("--rate", type=positive_float, default=100.0, help="sensing/control rate, Hz (divides 1000)")
     g.add_argument("--no-noise", action="store_true", help="ideal sensors: no noise, bias, quantisation")
     g.add_argument("--exo", default=None, metavar="SPEC.toml", help="the exoskeleton from an [exo] spec file (docs/exo-spec.md; default: the paper's device)")  # fmt: skip
-    g.add_argument("--person", choices=("sagittal", "myoleg"), default="sagittal", help="the person: sagittal (planar, default) | myoleg (3D musculoskeletal)")  # fmt: skip
-    g.add_argument("--muscles", action="store_true", help="with --person myoleg: muscle activations and metabolic power every tick (docs/physiology.md)")  # fmt: skip
+    g.add_argument("--person", choices=PERSON_CHOICES, default=None, help=PERSON_HELP)
+    g.add_argument("--muscles", action="store_true", help="the myoleg person's muscle activations and metabolic power every tick (docs/physiology.md)")  # fmt: skip
 
 
 def twin_config_from_args(args: argparse.Namespace, exo: bool = True) -> TwinConfig:
@@ -198,7 +216,7 @@ def twin_config_from_args(args: argparse.Namespace, exo: bool = True) -> TwinCon
         sensors=SensorConfig(enabled=not args.no_noise),
         seed=args.seed,
         exo_spec=exo_spec,
-        person=getattr(args, "person", "sagittal"),
+        person=person_from_args(args),
         muscles=getattr(args, "muscles", False),
     )
 

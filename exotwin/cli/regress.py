@@ -7,7 +7,15 @@ import argparse
 import time
 from pathlib import Path
 
-from exotwin.cli.options import add_executor_options, add_safety_options, executor_from_args, safety_from_args
+from exotwin.cli.options import (
+    PERSON_CHOICES,
+    PERSON_HELP,
+    add_executor_options,
+    add_safety_options,
+    executor_from_args,
+    person_from_args,
+    safety_from_args,
+)
 
 NAME = "regress"
 HELP = "has the assistance changed? the controller on standard gait cycles vs a baseline"
@@ -20,6 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--update", action="store_true", help="accept the current behaviour as the baseline")
     p.add_argument("--open-loop-only", action="store_true", help="skip the closed-loop runs in the twin")
     p.add_argument("--suite", default=None, help="a folder of your own recordings to replay instead of the standard gait cycles (open loop)")  # fmt: skip
+    p.add_argument("--person", choices=PERSON_CHOICES, default=None, help=f"whose gait cycles: {PERSON_HELP.removeprefix('the person: ')}")  # fmt: skip
     add_safety_options(p)
     add_executor_options(p)
     p.set_defaults(run=run)
@@ -30,13 +39,16 @@ def run(args: argparse.Namespace) -> int:
 
     model = Path(args.model)
     folder = Path(args.baseline) if args.baseline else (model if model.is_dir() else model.parent)
+    person = person_from_args(args)
+    if not args.update and not args.suite:
+        regress.check_baseline_person(folder, person)
     t0 = time.perf_counter()
     with executor_from_args(args) as executor:
         profiles = regress.profile_policy(args.model, safety_from_args(args), gain=args.gain,
                                           closed_loop=not (args.open_loop_only or args.suite), executor=executor,
-                                          suite=args.suite)  # fmt: skip
+                                          suite=args.suite, person=person)  # fmt: skip
     if args.update:
-        path = regress.save_baseline(profiles, folder, args.model)
+        path = regress.save_baseline(profiles, folder, args.model, None if args.suite else person)
         print(f"baseline of {len(profiles)} profiles written to {path} ({time.perf_counter() - t0:.0f} s)")
         return 0
     base = regress.load_baseline(folder)

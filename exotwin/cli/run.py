@@ -105,9 +105,9 @@ def run(args: argparse.Namespace) -> int:
 
     kind, _, rest = args.backend.partition(":")
     hardware = kind in ("tcp", "can")
-    if kind != "sim" and (args.muscles or args.person != "sagittal"):
+    if kind != "sim" and (args.muscles or args.person is not None):
         flag = "--muscles" if args.muscles else "--person"
-        raise ConfigError(f"{flag} needs the twin's person: use --backend sim --person myoleg, not {kind}")
+        raise ConfigError(f"{flag} needs the twin's person: use --backend sim, not {kind}")
     inputs = [rest] if kind == "replay" and rest else []
     if kind == "replay" and rest:
         input_file(rest, "--backend replay:", (".mcap",))

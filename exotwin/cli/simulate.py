@@ -74,7 +74,7 @@ def _identify_log(args: argparse.Namespace, out: Path) -> int:
                "--terrain": args.terrain != "level", "--subject": args.subject != 0, "--no-exo": args.no_exo,
                "--controller": args.controller != "zero", "--gain": args.gain != 1.0,
                "--max-torque": args.max_torque is not None, "--safety": args.safety is not None,
-               "--person": args.person != "sagittal", "--muscles": args.muscles}  # fmt: skip
+               "--person": args.person is not None, "--muscles": args.muscles}  # fmt: skip
     given = [flag for flag, on in walking.items() if on]
     if given:
         raise ConfigError(f"--task identify runs the exoskeleton alone on its stand: drop {', '.join(given)}")

@@ -1,7 +1,8 @@
 """The estimator's sensitivity study and figures (docs/estimation.md).
 
-Simulated level walking of the nominal subject at 0.6, 1.0 and 1.4 m/s (30 s each, sensor noise
-on), labelled with the default estimator and with one setting changed at a time:
+Simulated level walking of the nominal subject (the sagittal person, `PERSON`) at 0.6, 1.0
+and 1.4 m/s (30 s each, sensor noise on), labelled with the default estimator and with one
+setting changed at a time:
 
 * integrator: euler / semi-implicit / rk4 (1, 2, 4 sub-steps) against RK4 with 16 sub-steps
   (the continuous-time model to within rounding);
@@ -37,6 +38,9 @@ from exotwin.jobs.simulate import simulate
 from exotwin.sim import TwinConfig
 
 SPEEDS = (0.6, 1.0, 1.4)
+PERSON = "sagittal"
+"""The person docs/results/estimation_sensitivity.json (docs/estimation.md) was measured on (named, not the default, so that
+it stays reproducible)."""
 
 
 def labels(trace, cfg: EstimatorConfig) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -72,11 +76,13 @@ def corr_inverse_dynamics(trace, lab: np.ndarray, cfg: EstimatorConfig) -> float
 def main(argv: Sequence[str] | None = None) -> None:
     _, results = parse_args(__doc__, argv)
     traces = {
-        v: simulate(TwinConfig(schedule=SpeedSchedule.constant(v), duration_s=30.0, seed=1), progress=False)
+        v: simulate(
+            TwinConfig(schedule=SpeedSchedule.constant(v), duration_s=30.0, seed=1, person=PERSON), progress=False
+        )
         for v in SPEEDS
     }
     base = EstimatorConfig()
-    out: dict[str, Any] = {"defaults": base.to_dict()}
+    out: dict[str, Any] = {"person": PERSON, "defaults": base.to_dict()}
     default_labels = {v: labels(tr, base) for v, tr in traces.items()}
     out["peak_abs_label_nm"] = {f"{v}": float(np.percentile(np.abs(lab), 99)) for v, lab in default_labels.items()}
 

@@ -1,5 +1,6 @@
 """Figures and the gait table of docs/model-card.md: hip angle vs gait phase at 0.6, 1.0 and
-1.4 m/s (nominal subject, noise-free, 30 s each) and cadence / range of motion per speed.
+1.4 m/s (nominal subject, the sagittal person `PERSON`, noise-free, 30 s each) and cadence /
+range of motion per speed.
 
     exotwin experiment model-card [--out DIR]
 
@@ -23,6 +24,9 @@ from exotwin.jobs.simulate import simulate
 from exotwin.sim import SensorConfig, TwinConfig
 
 SPEEDS = (0.6, 1.0, 1.4)
+PERSON = "sagittal"
+"""The person docs/model-card.md was measured on (named, not the default, so that
+it stays reproducible)."""
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -31,7 +35,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     rows = []
     for v in SPEEDS:
         tr = simulate(
-            TwinConfig(schedule=SpeedSchedule.constant(v), duration_s=30.0, sensors=SensorConfig(enabled=False)),
+            TwinConfig(
+                schedule=SpeedSchedule.constant(v), duration_s=30.0, sensors=SensorConfig(enabled=False), person=PERSON
+            ),
             progress=False,
         )
         keep = tr.time_s >= 2.0

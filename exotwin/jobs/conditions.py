@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -108,10 +109,19 @@ def _strides(trace: TwinTrace, skip_s: float) -> np.ndarray:
 _MYOLEG_HIPS = [SERVO_JOINTS.index(PERSON3D_HUMAN_JOINTS[hip]) for hip in ("hip_left", "hip_right")]
 
 
-def hip_columns(width: int) -> list[int]:
-    """The left and right hip's columns in a trace's human_* arrays of `width` joints: the first
-    two for the sagittal person (`exotwin.sim.trace.HUMAN_JOINTS`), hip_flexion_l and _r of
-    `SERVO_JOINTS` for the 3D person; ConfigError for any other width."""
+def hip_columns(width: int, names: Sequence[str] | None = None) -> list[int]:
+    """The left and right hip's columns in a trace's or recording's human_* arrays of `width`
+    joints: by `names` when given (a recording's `human_joint_names`: hip_left / hip_right of
+    the sagittal person, or the 3D person's same joints, `PERSON3D_HUMAN_JOINTS`), else by the
+    width: the first two for the sagittal person (`exotwin.sim.trace.HUMAN_JOINTS`),
+    hip_flexion_l and _r of `SERVO_JOINTS` for the 3D person; ConfigError for any other width
+    or names without both hips."""
+    if names is not None:
+        found = [list(names).index(n) if n in names else list(names).index(PERSON3D_HUMAN_JOINTS[n])
+                 for n in ("hip_left", "hip_right") if n in names or PERSON3D_HUMAN_JOINTS[n] in names]  # fmt: skip
+        if len(found) != 2 or len(names) != width:
+            raise ConfigError(f"joints {', '.join(names)} are not {width} joints with both hips of either person")
+        return found
     if width == len(SERVO_JOINTS):
         return list(_MYOLEG_HIPS)
     if width == 4:

@@ -3,9 +3,10 @@
 `build_dataset(out, subjects, minutes, tasks, seed, jobs)` simulates every subject x task with
 the motors at zero torque (the paper's collection condition), labels every recording with the
 estimator (Eq. 6) and writes labelled MCAP files plus `index.json`. `person` picks who walks in
-the exoskeleton: the sagittal person (default) or the 3D musculoskeletal one ('myoleg',
-docs/person3d.md); the index records it, and a folder holding another person's dataset is
-refused (its recordings would be overwritten). Re-running with the same
+the exoskeleton: the 3D musculoskeletal person ('myoleg', the default, docs/person3d.md) or the
+sagittal one (planar, the fast option); the index records it (an index without it is of the
+sagittal person, the only one before the field existed), and a folder holding another
+person's dataset is refused (its recordings would be overwritten). Re-running with the same
 arguments reuses what is there, also after an interruption (finished recordings are listed in
 `index.partial.jsonl` as they arrive; `index.json` is written last). The recordings run on an
 `Executor` (exotwin.jobs.executor: this computer's processes or a Ray cluster); each is a
@@ -38,7 +39,7 @@ from exotwin.jobs.executor import Executor, make_executor
 from exotwin.jobs.simulate import simulate
 from exotwin.learn.dataset import T_P
 from exotwin.sim import TwinConfig
-from exotwin.sim.config import PERSONS
+from exotwin.sim.config import DEFAULT_PERSON, PERSONS
 from exotwin.types import FEATURE_NAMES
 
 __all__ = ["DATASET_TASKS", "DEFAULT_TASKS", "build_dataset"]
@@ -77,7 +78,7 @@ class _Job:
     seed: int
     controller: str | None = None
     gain: float = 0.0
-    person: str = "sagittal"
+    person: str = DEFAULT_PERSON
 
 
 def _run_job(job: _Job) -> tuple[dict[str, Any], bytes]:
@@ -178,7 +179,7 @@ def build_dataset(
     gain_range: tuple[float, float] = (0.0, 4.0),
     subject_ids: tuple[int, ...] | None = None,
     executor: Executor | None = None,
-    person: str = "sagittal",
+    person: str = DEFAULT_PERSON,
 ) -> dict[str, Any]:
     """Simulate, label and write a population; returns the index (also `out/index.json`).
 
@@ -198,9 +199,9 @@ def build_dataset(
         executor: where the recordings run (default: `make_executor(None, jobs)`, i.e.
             `$EXOTWIN_EXECUTOR` or this computer with `jobs` processes); the caller keeps an
             executor it passes (and its `summary()`).
-        person: who walks in the exoskeleton, one of `exotwin.sim.PERSONS` ('sagittal', or
-            'myoleg': the 3D musculoskeletal person); recorded in the index and in every
-            recording's metadata.
+        person: who walks in the exoskeleton, one of `exotwin.sim.config.PERSONS` ('myoleg',
+            the default: the 3D musculoskeletal person; or 'sagittal': the planar person,
+            about 5x faster); recorded in the index and in every recording's metadata.
 
     Raises:
         ConfigError: an unknown task or person, bad sizes, or `out` holds a dataset of

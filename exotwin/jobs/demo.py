@@ -1,16 +1,20 @@
-"""`exotwin demo`: the end-to-end job on built-in defaults.
+"""`exotwin demo`: the end-to-end job on built-in defaults, with the default person (MyoLeg, the
+3D musculoskeletal person; `exotwin.sim.config.DEFAULT_PERSON`).
 
 1. Simulates the nominal person at 0.6, 1.0 and 1.4 m/s and a small population at 1.0 m/s with
    the motors at zero torque, records each run to MCAP and labels it with the estimator (paper
    Eq. 6; the labelled copies carry /exo/torque_label); a figure of hip angle and label against
-   gait phase.
-2. Builds a small labelled dataset (6 subjects x 6 tasks), trains a small TCN on subjects 1-5.
+   gait phase. The table's human hip moment is the peak of both hips' columns, found by name.
+2. Builds a small labelled dataset (6 subjects x 6 tasks x 0.3 min), trains a small TCN on
+   subjects 1-5 (1.75 min).
 3. Runs Assist on (the TCN through `AssistController` and `run_loop`) against Zero torque in the
-   twin for subject 6 (held out): hip effort and the online R².
+   twin with the person's 80 muscles (`TwinConfig(muscles=True)`) for subject 6 (held out): hip
+   torque and positive hip work, gross and net metabolic rate (W/kg,
+   `exotwin.jobs.conditions.physiology_metrics`) and their relative change, and the online R².
 4. Writes a Rerun recording (`demo.rrd`) of the three speeds and the assisted run, and prints a
    summary and where everything is.
 
-About 5 minutes on 2 cores (`--quick`: about 30 s).
+About 3.5 minutes on a 2-core x86 VM shared with other work (212 s; `--quick`: about 30 s).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from exotwin.estimate import estimate_labels
 from exotwin.gait import SpeedSchedule, sample_subject
 from exotwin.gait.analysis import cadence_from_phase, hip_range_of_motion_deg, phase_binned
 from exotwin.io import copy_with_labels, read_recording
+from exotwin.jobs.conditions import hip_columns
 from exotwin.jobs.simulate import simulate
 from exotwin.sim import TwinConfig
 
@@ -54,13 +59,14 @@ def _row(name: str, subject: int, speed: float, path: Path) -> DemoRow:
     settle = rec.time_s >= 2.0  # skip the first two seconds (start-up transient)
     assert rec.phase is not None and rec.human_torque_nm is not None and rec.interaction_torque_nm is not None
     assert rec.motor_angle_rad is not None
+    hips = hip_columns(rec.human_torque_nm.shape[1], rec.human_joint_names)  # either person's, by name
     return DemoRow(
         name,
         subject,
         speed,
         cadence_from_phase(rec.time_s[settle], rec.phase[settle, 1]),
         hip_range_of_motion_deg(rec.motor_angle_rad[settle, 1]),
-        float(np.max(np.abs(rec.human_torque_nm[settle, :2]))),
+        float(np.max(np.abs(rec.human_torque_nm[settle][:, hips]))),
         float(np.sqrt(np.mean(rec.interaction_torque_nm[settle] ** 2))),
         float(np.nanpercentile(np.abs(rec.label_nm[settle]), 99)),
         path,
@@ -108,7 +114,7 @@ def run_demo(out: Path, quick: bool = False) -> list[DemoRow]:
 
     Args:
         out: output folder (created).
-        quick: shorter runs and one population subject (about 10 s instead of about 1 min).
+        quick: shorter runs, one population subject, a tiny dataset and model (the tests' version).
     """
     out.mkdir(parents=True, exist_ok=True)
     duration = 6.0 if quick else 30.0
@@ -164,21 +170,29 @@ def _learn_and_assist(out: Path, quick: bool) -> dict[str, Path]:
     """Dataset -> small TCN -> Assist on vs Zero torque in the twin, with a table."""
     from exotwin.control import SafetyConfig, load_policy
     from exotwin.io import Recorder
-    from exotwin.jobs.conditions import online_accuracy, relative_change, run_condition
+    from exotwin.jobs.conditions import (
+        online_accuracy,
+        physiology_change,
+        physiology_metrics,
+        relative_change,
+        run_condition,
+    )
     from exotwin.jobs.dataset import build_dataset
     from exotwin.jobs.evaluate import evaluate
     from exotwin.learn.train import TrainConfig, train
+    from exotwin.sim.myoleg import SERVO_JOINTS
 
     subjects = 2 if quick else 6
     tasks = ("walk-1.0",) if quick else ("walk-0.6", "walk-1.0", "walk-1.4", "incline-5", "stairs-up", "speed-changes")
-    minutes = 0.15 if quick else 0.5
+    minutes = 0.15 if quick else 0.3
     data, model = out / "dataset", out / "tcn"
     t0 = time.perf_counter()
     print(
         f"\nbuilding a dataset: {subjects} subjects x {len(tasks)} tasks x {minutes:g} min (labelled) ...", flush=True
     )
     build_dataset(data, subjects=subjects, minutes=minutes, tasks=tasks, seed=0, jobs=2, progress=False)
-    budget = 0.1 if quick else 2.5
+    print(f"  {subjects * len(tasks)} recordings in {time.perf_counter() - t0:.0f} s", flush=True)
+    budget = 0.1 if quick else 1.75
     print(f"training a small TCN for {budget:g} min on subjects 1-{subjects - 1} ...", flush=True)
     cfg = TrainConfig(epochs=1 if quick else 100, max_minutes=budget, lr=1e-3, holdout_subjects=(subjects,),
                       model_kwargs={"channels": 16 if quick else 64})  # fmt: skip
@@ -188,24 +202,32 @@ def _learn_and_assist(out: Path, quick: bool) -> dict[str, Path]:
           f"held-out R² {offline['r2']:.3f} (RMSE {offline['rmse_nm']:.3f} N·m)", flush=True)  # fmt: skip
     duration = 8.0 if quick else 20.0
     twin = TwinConfig(subject=sample_subject(subjects, seed=0), schedule=SpeedSchedule.constant(1.0),
-                      duration_s=duration, seed=0)  # fmt: skip
+                      duration_s=duration, seed=0, muscles=True)  # fmt: skip
     assisted = out / "assist_walk_1.0.mcap"
-    print(f"Assist on vs Zero torque, subject {subjects} (held out), 1.0 m/s, {duration:g} s ...", flush=True)
+    print(f"Assist on vs Zero torque with the muscles, subject {subjects} (held out), 1.0 m/s, {duration:g} s ...",
+          flush=True)  # fmt: skip
     skip = 3.0 if quick else 4.0
     zero = run_condition(twin, "zero", skip_s=skip)
-    with Recorder(assisted, {**twin.to_dict(), "controller": str(model)}) as rec:
+    joints = SERVO_JOINTS if twin.person == "myoleg" else None  # /human/joint_states by MyoLeg's names
+    with Recorder(assisted, {**twin.to_dict(), "controller": str(model)}, human_joints=joints,
+                  muscles=zero.muscle_names) as rec:  # fmt: skip
         assist = run_condition(twin, "assist", load_policy(model), SafetyConfig(), skip_s=skip, recorder=rec)
     on = online_accuracy(assist, skip_s=skip)
+    phys = {"zero": physiology_metrics(zero, skip_s=skip), "assist": physiology_metrics(assist, skip_s=skip)}
     print()
-    print(f"{'condition':12s} {'hip torque RMS':>15s} {'positive hip work':>18s} {'assist RMS':>11s}")
-    print(f"{'':12s} {'N·m':>15s} {'J/stride':>18s} {'N·m':>11s}")
-    for name, r in (("zero torque", zero), ("assist on", assist)):
-        m = r.metrics
-        print(f"{name:12s} {m['hip_torque_rms_nm']:15.2f} {m['hip_positive_work_j']:18.2f} {m['assist_rms_nm']:11.2f}")
+    print(f"{'condition':12s} {'hip torque RMS':>15s} {'positive hip work':>18s} {'gross metabolic':>16s} "
+          f"{'net metabolic':>14s} {'assist RMS':>11s}")  # fmt: skip
+    print(f"{'':12s} {'N·m':>15s} {'J/stride':>18s} {'W/kg':>16s} {'W/kg':>14s} {'N·m':>11s}")
+    for name, key, r in (("zero torque", "zero", zero), ("assist on", "assist", assist)):
+        m, p = r.metrics, phys[key]
+        print(f"{name:12s} {m['hip_torque_rms_nm']:15.2f} {m['hip_positive_work_j']:18.2f} "
+              f"{p['metabolic_gross_w_kg']:16.3f} {p['metabolic_net_w_kg']:14.3f} {m['assist_rms_nm']:11.2f}")  # fmt: skip
     dw = relative_change(assist.metrics["hip_positive_work_j"], zero.metrics["hip_positive_work_j"])
-    print(f"assistance changes positive hip work by {dw:+.2f} % (the twin's joint-moment measure, not metabolic "
-          f"cost: docs/results/conditions.md); online R² {on['r2']:.3f}; {len(assist.faults)} faults; "
-          f"{time.perf_counter() - t0:.0f} s")  # fmt: skip
+    change = physiology_change(phys["assist"], phys["zero"])
+    print(f"assistance changes positive hip work by {dw:+.2f} %, gross metabolic rate by "
+          f"{change['metabolic_gross_w_kg']:+.2f} % and net metabolic rate by {change['metabolic_net_w_kg']:+.2f} % "
+          f"(the muscles follow the planned gait, which does not adapt to the device: docs/physiology.md); "
+          f"online R² {on['r2']:.3f}; {len(assist.faults)} faults; {time.perf_counter() - t0:.0f} s")  # fmt: skip
     return {"dataset": data, "model": model, "assisted": assisted}
 
 

@@ -3,8 +3,9 @@
 Before powering the motors after retraining a model or editing the controller, a lab wants to
 know whether the assistance it will give has changed. The standard suite: level walking at 0.6,
 1.0 and 1.4 m/s, a 5-degree incline, stairs up, and a stop (1.0 m/s, then standing), each 12 s,
-generated reproducibly by the twin (seeded; cached as MCAP under ~/.cache/exotwin or
-$EXOTWIN_CACHE). Each case runs open loop (the recorded observations replayed through the
+generated reproducibly by the twin with the default person (MyoLeg; `person="sagittal"` /
+`--person sagittal` for the planar one) (seeded; cached as MCAP under ~/.cache/exotwin or
+$EXOTWIN_CACHE, per person). Each case runs open loop (the recorded observations replayed through the
 controller) and closed loop (the controller driving the twin).
 
 A profile per case and loop: the command against gait phase (50 bins, both legs pooled, each
@@ -12,7 +13,9 @@ against its own phase), its peak (99th percentile of |command|), the phases wher
 profile crosses zero, the safety faults, and for the stop the time from the legs stopping to
 zero torque. `compare` checks a profile against a baseline with stated tolerances
 (`Tolerances`); `exotwin regress MODEL` prints a pass/fail table and writes a figure of what
-moved, `--update` accepts the new behaviour as the baseline.
+moved, `--update` accepts the new behaviour as the baseline. A baseline records the person
+whose cycles it was measured on (one without the field: the sagittal person, the only one
+before it existed) and is compared only with that person's cycles.
 """
 
 from __future__ import annotations
@@ -32,11 +35,12 @@ from exotwin.errors import ConfigError
 from exotwin.gait.analysis import phase_binned
 from exotwin.io import gait_phase
 from exotwin.io.atomic import atomic_output, write_text_atomic
+from exotwin.sim.config import DEFAULT_PERSON, PERSONS
 
 if TYPE_CHECKING:
     from exotwin.jobs.executor import Executor
 
-__all__ = ["CASES", "Profile", "Tolerances", "compare", "profile_policy", "suite_paths"]
+__all__ = ["CASES", "Profile", "Tolerances", "check_baseline_person", "compare", "profile_policy", "suite_paths"]
 
 CASES: dict[str, tuple[str, str]] = {
     "level-0.6": ("level", "0:0.6"),
@@ -88,47 +92,65 @@ class Profile:
         return f"{self.case}/{self.loop}"
 
 
-def _cache_dir() -> Path:
+def _check_person(person: str) -> str:
+    if person not in PERSONS:
+        raise ConfigError(f"unknown person {person!r}: choose one of {', '.join(PERSONS)}")
+    return person
+
+
+def _cache_dir(person: str = DEFAULT_PERSON) -> Path:
     root = Path(os.environ.get("EXOTWIN_CACHE", Path.home() / ".cache" / "exotwin"))
-    digest = hashlib.sha256(json.dumps([CASES, DURATION_S, SUITE_VERSION, __version__]).encode()).hexdigest()[:10]
+    key: list[Any] = [CASES, DURATION_S, SUITE_VERSION, __version__]
+    if person != "sagittal":  # the sagittal suite keeps the folder it had before persons
+        key.append(person)
+    digest = hashlib.sha256(json.dumps(key).encode()).hexdigest()[:10]
     return root / f"regress_suite_{digest}"
 
 
-def _simulate_case(name: str) -> bytes:
-    """One case of the suite, simulated in a worker: the recording's bytes."""
-    import tempfile
-
+def _case_config(name: str, person: str) -> Any:
     from exotwin.gait import SpeedSchedule, Terrain
-    from exotwin.jobs.simulate import simulate
     from exotwin.sim import TwinConfig
 
     terrain, schedule = CASES[name]
-    cfg = TwinConfig(
-        terrain=Terrain.parse(terrain), schedule=SpeedSchedule.parse(schedule), duration_s=DURATION_S, seed=0
-    )
+    return TwinConfig(terrain=Terrain.parse(terrain), schedule=SpeedSchedule.parse(schedule), duration_s=DURATION_S,
+                      seed=0, person=person)  # fmt: skip
+
+
+def _simulate_case(name: str, person: str = DEFAULT_PERSON) -> bytes:
+    """One case of the suite with `person`, simulated in a worker: the recording's bytes."""
+    import tempfile
+
+    from exotwin.jobs.simulate import simulate
+
     with tempfile.TemporaryDirectory(prefix="exotwin-regress-") as tmp:
         path = Path(tmp) / f"{name}.mcap"
-        simulate(cfg, path, progress=False)
+        simulate(_case_config(name, person), path, progress=False)
         return path.read_bytes()
 
 
-def suite_paths(executor: Executor | None = None) -> dict[str, Path]:
+def _simulate_task(task: tuple[str, str]) -> bytes:
+    """`_simulate_case` of a (case, person) task (an executor's function of one task)."""
+    return _simulate_case(*task)
+
+
+def suite_paths(executor: Executor | None = None, person: str = DEFAULT_PERSON) -> dict[str, Path]:
     """The suite's recordings (simulated on first use, then cached), by case name.
 
     Args:
         executor: where missing cases are simulated (default: in this process).
+        person: whose gait cycles (one of `exotwin.sim.config.PERSONS`; default MyoLeg).
     """
     from exotwin.jobs.executor import LocalExecutor
 
-    d = _cache_dir()
+    d = _cache_dir(_check_person(person))
     d.mkdir(parents=True, exist_ok=True)
     out = {name: d / f"{name}.mcap" for name in CASES}
-    missing = [name for name, p in out.items() if not p.is_file()]
+    missing = [(name, person) for name, p in out.items() if not p.is_file()]
     if missing:
         ex = LocalExecutor(1) if executor is None else executor
         try:
-            for name, data in ex.map(_simulate_case, missing, kind="regress-suite", progress=False,
-                                     sim_s=lambda _: DURATION_S):  # fmt: skip
+            for (name, _), data in ex.map(_simulate_task, missing, kind="regress-suite", progress=False,
+                                          sim_s=lambda _: DURATION_S):  # fmt: skip
                 with atomic_output(out[name], "wb") as f:
                     f.write(data)
         finally:
@@ -176,20 +198,22 @@ def profile_policy(
     closed_loop: bool = True,
     executor: Executor | None = None,
     suite: str | os.PathLike[str] | None = None,
+    person: str = DEFAULT_PERSON,
 ) -> list[Profile]:
     """Run the suite through a controller with `model` (folder, .onnx, "zero", or a Policy object).
 
     `executor` simulates the suite's recordings when they are not cached yet (default: in this
     process); the controller runs here. `suite`: a folder of the lab's own recordings to replay
     open loop instead of the standard gait cycles (one case per file, by its name; the gait phase
-    is estimated from the hip signals where a recording has no truth).
+    is estimated from the hip signals where a recording has no truth). `person`: whose gait
+    cycles the standard suite and the closed-loop runs use (`exotwin.sim.config.PERSONS`).
     """
     from exotwin.backends.replay import ReplayBackend
     from exotwin.control import AssistController, load_policy, run_loop
-    from exotwin.gait import SpeedSchedule, Terrain
     from exotwin.io import read_recording
     from exotwin.jobs.conditions import run_condition
-    from exotwin.sim import TwinConfig
+
+    _check_person(person)
 
     def policy() -> Any:
         return load_policy(model) if isinstance(model, (str, os.PathLike)) else model
@@ -202,7 +226,7 @@ def profile_policy(
             raise ConfigError(f"no .mcap recordings under {suite}: give a folder of your recordings")
         cases = {p.stem: p for p in files}
     else:
-        cases = suite_paths(executor)
+        cases = suite_paths(executor, person)
     profiles = []
     for case, path in cases.items():
         rec = read_recording(path)
@@ -217,11 +241,7 @@ def profile_policy(
         profiles.append(_profile(case, "open", rec.time_s[:n], phase[:n], cmd, rec.motor_velocity_rad_s[:n],
                                  [f["code"] for f in report.faults]))  # fmt: skip
         if closed_loop:
-            terrain, schedule = CASES[case]
-            cfg = TwinConfig(
-                terrain=Terrain.parse(terrain), schedule=SpeedSchedule.parse(schedule), duration_s=DURATION_S, seed=0
-            )
-            run = run_condition(cfg, "assist", policy(), safety, skip_s=0.0, gain=gain)
+            run = run_condition(_case_config(case, person), "assist", policy(), safety, skip_s=0.0, gain=gain)
             tr = run.trace
             profiles.append(_profile(case, "closed", tr.time_s, tr.phase, run.command_nm, tr.motor_velocity_rad_s,
                                      [f["code"] for f in run.faults]))  # fmt: skip
@@ -253,12 +273,37 @@ def compare(new: Profile, base: Profile, tol: Tolerances | None = None) -> list[
     return problems
 
 
-def save_baseline(profiles: list[Profile], folder: Path, model: str) -> Path:
+def save_baseline(profiles: list[Profile], folder: Path, model: str, person: str | None = DEFAULT_PERSON) -> Path:
+    """Write `profiles` as folder/regress_baseline.json, with the person whose standard gait
+    cycles they were measured on (None: a lab's own recordings, no person)."""
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "regress_baseline.json"
-    write_text_atomic(path, json.dumps({"exotwin_version": __version__, "model": str(model),
-                                        "profiles": [asdict(p) for p in profiles]}, indent=1))  # fmt: skip
+    head: dict[str, Any] = {"exotwin_version": __version__, "model": str(model)}
+    if person is not None:
+        head["person"] = person
+    write_text_atomic(path, json.dumps({**head, "profiles": [asdict(p) for p in profiles]}, indent=1))
     return path
+
+
+def check_baseline_person(folder: Path, person: str) -> None:
+    """Check that the baseline in `folder` was measured on `person`'s gait cycles (a baseline
+    without the field: the sagittal person's).
+
+    Raises:
+        ConfigError: it was measured on another person's (naming the flag that matches it).
+    """
+    path = folder / "regress_baseline.json"
+    if not path.is_file():
+        return
+    try:
+        held = json.loads(path.read_text()).get("person", "sagittal")
+    except (ValueError, AttributeError):
+        return  # load_baseline names the broken file
+    if held != person:
+        raise ConfigError(
+            f"the baseline in {folder} was measured on the {held} person's gait cycles, not the {person} person's: "
+            f"run with --person {held}, or record a new one with --update"
+        )
 
 
 def load_baseline(folder: Path) -> dict[str, Profile]:

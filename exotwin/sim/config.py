@@ -14,11 +14,16 @@ from exotwin.sim.exo_spec import ExoSpec
 from exotwin.sim.scene import CouplingParams
 from exotwin.sim.sensors import SensorConfig
 
-__all__ = ["PERSONS", "TwinConfig"]
+__all__ = ["DEFAULT_PERSON", "PERSONS", "TwinConfig"]
 
 PERSONS: tuple[str, ...] = ("sagittal", "myoleg")
-"""The twin's persons: the sagittal one of models/human (default) and MyoLeg, worn and scaled
-(`exotwin.sim.twin3d`)."""
+"""The twin's persons: the sagittal one of models/human (planar, the fast option for quick
+checks) and MyoLeg, worn and scaled (`exotwin.sim.twin3d`; the default, `DEFAULT_PERSON`)."""
+
+DEFAULT_PERSON = "myoleg"
+"""The person of a `TwinConfig` (and of every job and command) that names none. A recording,
+dataset index or journal without a person field was made by the sagittal person (the only one
+before the field existed), and reads as 'sagittal'."""
 
 
 @dataclass(frozen=True)
@@ -40,9 +45,10 @@ class TwinConfig:
         exo_spec: the exoskeleton's numbers (`exotwin.sim.exo_spec.ExoSpec`); None is the
             paper's device, models/hip_exo as it is. The twin's torque clip, torque-speed line
             and motor reply torque range follow its actuator.
-        person: which person walks in the exoskeleton (one of `PERSONS`): 'sagittal' (the
-            planar person of models/human) or 'myoleg' (the 3D musculoskeletal person,
-            `exotwin.sim.twin3d.Twin3D`).
+        person: which person walks in the exoskeleton (one of `PERSONS`): 'myoleg' (the
+            default: the 3D musculoskeletal person, `exotwin.sim.twin3d.Twin3D`, about 15x
+            real time at zero torque) or 'sagittal' (the planar person of models/human,
+            `exotwin.sim.twin.Twin`: about 70x real time, the fast option for quick checks).
         muscles: every control tick, solve static optimisation of the person's 80 muscles and
             compute their metabolic power (`exotwin.sim.muscle_twin`; 'myoleg' only). The
             activations are computed alongside the servo-driven motion: they do not drive it.
@@ -65,7 +71,7 @@ class TwinConfig:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     seed: int = 0
     exo_spec: ExoSpec | None = None
-    person: str = "sagittal"
+    person: str = DEFAULT_PERSON
     muscles: bool = False
 
     def __post_init__(self) -> None:
@@ -93,7 +99,8 @@ class TwinConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-types settings for the recording's metadata (`exo_spec` only when one is set,
-        `person` only when it is not the sagittal one, `muscles` only when on)."""
+        `person` only when it is not the sagittal one, so that a file without it reads as
+        'sagittal' as files from before the field did; `muscles` only when on)."""
         out: dict[str, Any] = {
             "exotwin_version": __version__,
             "seed": self.seed,

@@ -42,10 +42,13 @@ __all__ = ["Twin"]
 
 
 class Twin:
-    """The MuJoCo twin of one run.
+    """The MuJoCo twin of one run with the sagittal person (`TwinConfig(person="sagittal")`:
+    planar, about 70x real time, the fast option for quick checks; `make_twin` builds either
+    person's twin).
 
     Args:
-        config: what to simulate.
+        config: what to simulate; its `person` must be 'sagittal' (default: the sagittal
+            person's `TwinConfig`).
 
     Attributes:
         config: the run.
@@ -59,10 +62,11 @@ class Twin:
         torque_limit_nm: its clip, N·m (the exo model's actuator ctrlrange; with the exo only).
 
     Raises:
+        ConfigError: the config's person is not 'sagittal'.
         ModelError: the composed scene lacks an element the twin needs.
 
     Example:
-        >>> twin = Twin(TwinConfig(duration_s=2.0))
+        >>> twin = Twin(TwinConfig(person="sagittal", duration_s=2.0))
         >>> first = twin.reset()
         >>> later = twin.step(0.0, 0.0)   # one control period with zero motor torque
     """
@@ -73,10 +77,13 @@ class Twin:
     deadline on a loaded machine (100 ticks took 10 ms on a quiet core, 40 on a loaded one)."""
 
     def __init__(self, config: TwinConfig | None = None) -> None:
-        self.config = config or TwinConfig()
+        self.config = config or TwinConfig(person="sagittal")
         cfg = self.config
         if cfg.person != "sagittal":
-            raise ConfigError(f"Twin is the sagittal person's twin; build person {cfg.person!r} with make_twin(config)")
+            raise ConfigError(
+                f"Twin is the sagittal person's twin: build person {cfg.person!r} with make_twin(config), "
+                'or set TwinConfig(person="sagittal")'
+            )
         self.mjcf_model = build_scene(cfg.subject, cfg.terrain, cfg.exo, cfg.coupling, cfg.exo_spec)
         self.model = compile_scene(self.mjcf_model)
         m = self.model

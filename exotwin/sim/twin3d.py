@@ -1,9 +1,10 @@
 """The twin with the 3D musculoskeletal person: MyoLeg, scaled and wearing the hip exoskeleton.
 
-`make_twin(TwinConfig(person="myoleg"))` gives a `Twin3D`; the default person stays the
-sagittal one (`exotwin.sim.twin.Twin`). Both have the same interface (reset, step,
-run_zero_torque, the same `TwinSample`), timing (one `mujoco.rollout` per control tick, the
-command acting one physics step after the sample it was computed from) and exoskeleton side:
+`make_twin(TwinConfig())` gives a `Twin3D` (the default person, 'myoleg');
+`make_twin(TwinConfig(person="sagittal"))` the planar twin of `exotwin.sim.twin.Twin`. Both
+have the same interface (reset, step, run_zero_torque, the same `TwinSample`), timing (one
+`mujoco.rollout` per control tick, the command acting one physics step after the sample it
+was computed from) and exoskeleton side:
 the motors, the cuffs (a spring-damper between hip flexion and the exo hinge), the IMU sites and
 the sensor models are the same, so `SimBackend`, the labels and the controllers run on either.
 
@@ -65,7 +66,7 @@ _STRIDE_MARGIN_S = 1.5  # knots either side of a block for the planned forces' s
 
 
 def make_twin(config: TwinConfig | None = None) -> Twin:
-    """The twin of `config`'s person: `Twin` (sagittal, the default) or `Twin3D` ('myoleg')."""
+    """The twin of `config`'s person: `Twin3D` ('myoleg', the default) or `Twin` ('sagittal')."""
     config = config or TwinConfig()
     return Twin3D(config) if config.person == "myoleg" else Twin(config)
 
@@ -78,7 +79,7 @@ class Twin3D(Twin):
     """The MuJoCo twin of one run with the MyoLeg person (module docstring).
 
     Args:
-        config: what to simulate; `person` must be 'myoleg' (set here if left at the default).
+        config: what to simulate; its `person` is taken as 'myoleg' whatever it says.
 
     Attributes:
         config: the run.
@@ -109,7 +110,10 @@ class Twin3D(Twin):
         if cfg.person != "myoleg":
             cfg = replace(cfg, person="myoleg")
         if cfg.exo_spec is not None:
-            raise ConfigError("the myoleg person wears the paper's exoskeleton only: leave exo_spec unset")
+            raise ConfigError(
+                "the myoleg person wears the paper's exoskeleton only: leave exo_spec unset, "
+                'or choose the sagittal person (TwinConfig(person="sagittal"), --person sagittal)'
+            )
         self.config = cfg
         # built at MyoLeg's 1 ms (the exo's MJCF says so too: no attach conflict), then set
         self.person3d: Person3D = build_person3d(cfg.subject, exo=cfg.exo, coupling=cfg.coupling, muscles=cfg.muscles)
