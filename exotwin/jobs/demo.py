@@ -14,7 +14,7 @@
 4. Writes a Rerun recording (`demo.rrd`) of the three speeds and the assisted run, and prints a
    summary and where everything is.
 
-About 3.5 minutes on a 2-core x86 VM shared with other work (212 s; `--quick`: about 30 s).
+About 3.5 minutes on a 2-core x86 VM shared with other work (212 s; `--quick`: about 25 s).
 """
 
 from __future__ import annotations
@@ -190,7 +190,8 @@ def _learn_and_assist(out: Path, quick: bool) -> dict[str, Path]:
     print(
         f"\nbuilding a dataset: {subjects} subjects x {len(tasks)} tasks x {minutes:g} min (labelled) ...", flush=True
     )
-    build_dataset(data, subjects=subjects, minutes=minutes, tasks=tasks, seed=0, jobs=2, progress=False)
+    jobs = 1 if quick else 2  # --quick: in this process, whose persons are built already (`build_person3d`)
+    build_dataset(data, subjects=subjects, minutes=minutes, tasks=tasks, seed=0, jobs=jobs, progress=False)
     print(f"  {subjects * len(tasks)} recordings in {time.perf_counter() - t0:.0f} s", flush=True)
     budget = 0.1 if quick else 1.75
     print(f"training a small TCN for {budget:g} min on subjects 1-{subjects - 1} ...", flush=True)
