@@ -49,7 +49,7 @@ def policy() -> StreamingTcnPolicy:
 def tick_costs(ticks: int) -> None:
     from exotwin.types import Observation
 
-    trace = simulate(TwinConfig(duration_s=ticks / 100 + 1), progress=False)
+    trace = simulate(TwinConfig(person="sagittal", duration_s=ticks / 100 + 1), progress=False)
     feats = np.concatenate(
         [trace.accel_imu_m_s2.reshape(-1, 3, 3), trace.gyro_imu_rad_s.reshape(-1, 3, 3)], axis=2
     ).reshape(-1, 18)
@@ -87,7 +87,7 @@ def tick_costs(ticks: int) -> None:
 def jitter(seconds: float) -> None:
     p = policy()
     for rate in (100, 500):
-        backend = SimBackend(TwinConfig(duration_s=seconds + 1, control_hz=rate))
+        backend = SimBackend(TwinConfig(person="sagittal", duration_s=seconds + 1, control_hz=rate))
         r = run_loop(backend, AssistController(p, SafetyConfig(), rate_hz=rate), duration_s=seconds, realtime=True)
         print(f"SimBackend {rate} Hz: start lateness median {r.late_ms_median:.3f} ms, p99 {r.late_ms_p99:.3f} ms, "
               f"max {r.late_ms_max:.3f} ms; tick p99 {r.compute_ms_p99:.3f} ms; {r.overruns} overruns of {r.ticks}")  # fmt: skip

@@ -64,7 +64,9 @@ def main() -> None:
     ap.add_argument("--reference", type=int, default=150, help="windows for the reference solver")
     args = ap.parse_args()
     duration = args.windows / 100.0 + 5.0
-    tr = simulate(TwinConfig(schedule=SpeedSchedule.constant(1.2), duration_s=duration), progress=False)
+    tr = simulate(
+        TwinConfig(person="sagittal", schedule=SpeedSchedule.constant(1.2), duration_s=duration), progress=False
+    )
     t, q, qd = tr.time_s, tr.motor_angle_rad, tr.motor_velocity_rad_s
     print(f"trajectory: {duration:g} s of simulated walking at 1.2 m/s (noisy sensors), 100 Hz, both hips")
     print(f"integrator {EstimatorConfig().integrator} with {EstimatorConfig().substeps} sub-steps (the default)")

@@ -53,7 +53,7 @@ STANDING_M_S = 0.05  # speed up to which it is 0
 
 def cases(seed: int) -> dict[str, TwinConfig]:
     """The benchmark's runs (30 s each, the schedule 40 s)."""
-    base = TwinConfig(duration_s=30.0, seed=seed)
+    base = TwinConfig(person="sagittal", duration_s=30.0, seed=seed)
     out = {f"walk {v:g} m/s": replace(base, schedule=SpeedSchedule.constant(v)) for v in (0.6, 1.0, 1.4)}
     out["speed changes + stop"] = replace(base, schedule=SpeedSchedule.parse(SCHEDULE), duration_s=40.0)
     out["incline 5 deg"] = replace(base, terrain=Terrain.parse("incline:5"))
@@ -65,7 +65,7 @@ def cases(seed: int) -> dict[str, TwinConfig]:
 
 def variants(seed: int) -> dict[str, tuple[TwinConfig, float, float]]:
     """Cleaner and dirtier versions of two runs: (config, extra angle noise rad, extra velocity noise rad/s)."""
-    walk = TwinConfig(duration_s=30.0, seed=seed)
+    walk = TwinConfig(person="sagittal", duration_s=30.0, seed=seed)
     sched = replace(walk, schedule=SpeedSchedule.parse(SCHEDULE), duration_s=40.0)
     variable = Subject(stride_cv=0.05, amplitude_cv=0.08, asymmetry=0.08)
     out: dict[str, tuple[TwinConfig, float, float]] = {}
@@ -184,7 +184,7 @@ def evaluate(
 
 def other_modes(seed: int) -> dict[str, tuple[TwinConfig, str, str, float]]:
     """Gaits outside the walking calibration: (config, task, terrain, speed of its normative curve)."""
-    base = TwinConfig(duration_s=30.0, seed=seed)
+    base = TwinConfig(person="sagittal", duration_s=30.0, seed=seed)
     return {
         "walk 0.4 m/s": (replace(base, schedule=SpeedSchedule.constant(0.4)), "walk", "level", 1.0),
         "walk 2.0 m/s": (replace(base, schedule=SpeedSchedule.constant(2.0)), "walk", "level", 1.0),

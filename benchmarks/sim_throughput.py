@@ -60,7 +60,9 @@ def main() -> None:
     ap.add_argument("--read-minutes", type=float, default=10.0, help="length of the recording to read")
     args = ap.parse_args()
     sim_s = args.seconds
-    cfg = TwinConfig(schedule=SpeedSchedule.constant(1.2), duration_s=max(sim_s, args.read_minutes * 60) + 1)
+    cfg = TwinConfig(
+        person="sagittal", schedule=SpeedSchedule.constant(1.2), duration_s=max(sim_s, args.read_minutes * 60) + 1
+    )
 
     base = naive_loop(cfg, sim_s)
     twin = Twin(cfg)

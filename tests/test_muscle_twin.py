@@ -33,7 +33,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, TwinTrace]
 
 def test_muscles_need_the_myoleg_person() -> None:
     with pytest.raises(ConfigError, match="myoleg"):
-        TwinConfig(muscles=True)
+        TwinConfig(person="sagittal", muscles=True)
     assert "muscles" not in TwinConfig(person="myoleg").to_dict()
     assert TwinConfig(person="myoleg", muscles=True).to_dict()["muscles"] is True
 
@@ -123,7 +123,10 @@ def test_cli_muscles_and_refusals(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert main(["run", "--backend", f"replay:{out}", "--model", "zero", "--muscles"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--muscles" in err and "--backend sim" in err
-    assert main(["simulate", "--muscles", "--duration", "0.3", "--out", str(tmp_path / "s.mcap")]) == 2
+    assert (
+        main(["simulate", "--person", "sagittal", "--muscles", "--duration", "0.3", "--out", str(tmp_path / "s.mcap")])
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--person myoleg" in err
 
