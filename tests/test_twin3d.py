@@ -263,8 +263,8 @@ def test_the_default_physics_rate_agrees_with_2_khz() -> None:
     """The convergence criterion of docs/person3d.md at the default rate (1 kHz) against 2 kHz,
     1.5 s, noise off: joint angles within 3 mrad, the cuff torque within 0.05 N·m RMS, every IMU
     channel (through the DLPF) within 5 % of its own standard deviation (against 4 kHz the
-    benchmark finds 5.7 % on the right thigh's forward acceleration; 500 Hz misses it on both
-    thighs' forward accelerations: docs/person3d.md)."""
+    benchmark finds 4.8 % on the right thigh's forward acceleration, the worst channel; 500 Hz
+    misses it on both thighs' forward accelerations: docs/person3d.md)."""
     runs = {}
     for hz in (WALK.physics_hz, 2000.0):
         tw = make_twin(replace(WALK, physics_hz=hz, sensors=SensorConfig(enabled=False)))
