@@ -195,7 +195,7 @@ def test_outputs_never_overwrite_an_input_and_fail_atomically(stand: Path, tmp_p
     assert "also an input" in line and csv.read_bytes() == before
     (tmp_path / "map.toml").write_text('[columns]\nlabel_left_nm = "L"\nlabel_right_nm = "R"\n')
     csv.write_text("earlier\n")
-    line = _one_line_error(*_cli(["convert", str(stand), "--out", str(csv), "--columns", str(tmp_path / "map.toml")], capsys)[::2])  # fmt: skip
+    line = _one_line_error(*_cli(["convert", str(stand), "--out", str(csv), "--columns", str(tmp_path / "map.toml"), "--force"], capsys)[::2])  # fmt: skip
     assert "has no label_left_nm" in line and csv.read_text() == "earlier\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link.mcap", "map.toml", "stand.csv"]
     line = _one_line_error(*_cli(["convert", str(csv), "--out", str(tmp_path / "x.csv")], capsys)[::2])

@@ -2,7 +2,7 @@
 
 For each case: no traceback and no internal error; a non-zero exit names the problem on one line;
 no input and no file that existed before is changed (an output may replace an earlier file only
-when the command succeeds); a failed command leaves no new file behind. Hypothesis draws the
+with `--force` and only when the command succeeds); a failed command leaves no new file behind. Hypothesis draws the
 cases (derandomised: the same cases every run); `EXOTWIN_STRESS=1` runs many more.
 """
 
@@ -119,7 +119,8 @@ def _run(argv: list[str], case: Case) -> tuple[int, str]:
     after = _snapshot(case.root)
     for name, digest in before.items():
         if after.get(name) != digest:
-            changed_output = code == 0 and name in [Path(a).name for a in argv] and not name.startswith("walk")
+            named = name in [Path(a).name for a in argv] and not name.startswith("walk")
+            changed_output = code == 0 and "--force" in argv and named
             assert changed_output, f"{argv}: {name} was changed or removed (exit {code})"
     if code != 0:
         new = sorted(set(after) - set(before))
@@ -133,6 +134,7 @@ BAD_INTS = st.sampled_from(["-1", "x", "1.5", "nan", "70000", "99999999999999999
 FILES = st.sampled_from(["walk.mcap", "motors.csv", "a_folder", "missing.mcap", "missing.csv", "existing.csv", "model", "step.onnx", "link_to_folder.mcap", "link_to_walk.rrd", "hardlink_motors.csv", "nonexistent_dir/x.mcap"])  # fmt: skip
 OUTPUTS = st.sampled_from(["out.mcap", "out.csv", "out.rrd", "out.onnx", "out.json", "existing.mcap", "existing.csv", "walk.mcap", "motors.csv", "hardlink_motors.csv", "link_to_walk.rrd", "a_folder", "link_to_folder.mcap", "out.bag", "a_folder/../walk.mcap"])  # fmt: skip
 MODELS = st.sampled_from(["zero", "model", "step.onnx", "walk.mcap", "a_folder", "missing_model", "motors.csv"])
+FORCE = st.sampled_from([[], ["--force"]])  # with it an existing output may be replaced, and only on success
 
 
 SAGITTAL = ("--person", "sagittal")  # the twin's commands on the fast person: these cases test the arguments
@@ -143,7 +145,7 @@ def argvs(draw: st.DrawFn) -> list[str]:
     kind = draw(st.sampled_from(["info", "estimate", "view", "run", "simulate", "dataset", "train", "evaluate", "export", "regress", "experiment", "bridge-sim", "convert", "identify"]))  # fmt: skip
     if kind == "convert":
         extra = draw(st.sampled_from([[], ["--columns", draw(FILES)]]))
-        return ["convert", draw(FILES), "--out", draw(OUTPUTS), *extra]
+        return ["convert", draw(FILES), "--out", draw(OUTPUTS), *extra, *draw(FORCE)]
     if kind == "identify":
         flag = draw(st.sampled_from(["--window", "--min-speed", "--torque-lag", "--inertia", "--k1", "--hip", "--torque", "--columns"]))  # fmt: skip
         value = draw(BAD_NUMBERS if flag not in ("--hip", "--torque", "--columns") else st.sampled_from(["x", "", "both", "measured", "walk.mcap", "a_folder"]))  # fmt: skip
@@ -153,9 +155,9 @@ def argvs(draw: st.DrawFn) -> list[str]:
     if kind == "estimate":
         flag = draw(st.sampled_from(["--window", "--cq", "--inertia", "--substeps", "--k1", "--gravity-sign", "--integrator", "--params"]))  # fmt: skip
         value = draw(BAD_NUMBERS if flag != "--params" else FILES)
-        return ["estimate", draw(FILES), "--out", draw(OUTPUTS), flag, value]
+        return ["estimate", draw(FILES), "--out", draw(OUTPUTS), flag, value, *draw(FORCE)]
     if kind == "view":
-        return ["view", draw(FILES), "--save", draw(OUTPUTS)]
+        return ["view", draw(FILES), "--save", draw(OUTPUTS), *draw(FORCE)]
     if kind == "run":
         backend = draw(st.sampled_from(["replay:walk.mcap", "replay:a_folder", "replay:missing.mcap", "replay:", "replay:motors.csv", f"tcp:127.0.0.1:{_closed_port()}", "tcp:300.1.1.1:5555", "tcp:127.0.0.1:70000", "can:", "bogus"]))  # fmt: skip
         extra = draw(st.sampled_from([["--duration", "0.3"], ["--duration", draw(BAD_NUMBERS)], ["--gain", draw(BAD_NUMBERS)], ["--max-torque", draw(BAD_NUMBERS)], ["--safety", draw(FILES)], ["--seed", draw(BAD_INTS)]]))  # fmt: skip
@@ -193,7 +195,7 @@ def argvs(draw: st.DrawFn) -> list[str]:
     if kind == "evaluate":
         return ["evaluate", draw(MODELS), draw(FILES), *draw(st.sampled_from([[], ["--json", draw(OUTPUTS)]]))]
     if kind == "export":
-        return ["export", draw(MODELS), "--out", draw(OUTPUTS), *draw(st.sampled_from([[], ["--streaming"]]))]
+        return ["export", draw(MODELS), "--out", draw(OUTPUTS), *draw(st.sampled_from([[], ["--streaming"]])), *draw(FORCE)]  # fmt: skip
     if kind == "regress":
         return [
             "regress",
@@ -295,9 +297,10 @@ COMMANDS_FOR = {
             "--quiet",
             "--record",
             "existing.mcap",
+            "--force",
         ],
     ],
-    "motors.csv": [["estimate", "motors.csv", "--out", "existing.csv"]],
+    "motors.csv": [["estimate", "motors.csv", "--out", "existing.csv", "--force"]],
     "model": [
         ["export", "model", "--out", "out.onnx", "--streaming"],
         ["run", "--backend", "replay:walk.mcap", "--model", "model", "--duration", "0.5", "--quiet"],
@@ -355,3 +358,32 @@ def test_a_hardware_recording_never_replaces_a_file(originals: dict[str, Path], 
     assert code == 2 and "--force" in text, text
     code, text = _run(_resolve([*argv, "--force"], case), case)  # the bridge is down: the old file stays
     assert code == 2 and "cannot connect" in text, text
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["estimate", "motors.csv", "--out", "existing.csv"],
+        [
+            "run",
+            "--backend",
+            "replay:walk.mcap",
+            "--model",
+            "zero",
+            "--duration",
+            "0.3",
+            "--quiet",
+            "--record",
+            "existing.mcap",
+        ],
+        ["convert", "walk.mcap", "--out", "existing.csv"],
+    ],
+)
+def test_an_existing_output_is_refused_without_force(
+    originals: dict[str, Path], tmp_path: Path, argv: list[str]
+) -> None:
+    case = Case(tmp_path / "case", originals)
+    code, text = _run(_resolve(argv, case), case)  # _run: nothing that existed is changed
+    assert code == 2 and "exists" in text and "--force" in text, text
+    code, _ = _run(_resolve([*argv, "--force"], case), case)
+    assert code == 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from exotwin.cli.options import input_file, int_range, output_path
+from exotwin.cli.options import add_force_option, input_file, int_range, output_path
 from exotwin.errors import ConfigError
 
 DEVICE_GROUPS = ("angle", "velocity", "torque", "command", "imu")
@@ -19,6 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(NAME, help=HELP, description=HELP + " (docs/lab-data.md)")
     p.add_argument("input", help="a .csv log (header, one row per sample) or a .mcap recording")
     p.add_argument("--out", required=True, help="OUT.mcap for a CSV input, OUT.csv for a recording")
+    add_force_option(p)
     p.add_argument("--columns", default=None, help='a TOML column map: [columns] channel = "header", [units], [csv]')
     p.add_argument("--device-only", action="store_true", help="keep only what a device measures (time, hip angles, velocities, torques, commands, IMUs): drops the twin's truth")  # fmt: skip
     p.add_argument("--subject", type=int_range(0, 1_000_000), default=None, help="CSV to MCAP: the subject id this log belongs to (datasets split by it)")  # fmt: skip
@@ -40,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     to_csv = src.suffix.lower() == ".mcap"
     if to_csv and (args.subject is not None or args.task):
         raise ConfigError("--subject and --task describe a CSV log going into MCAP; a recording keeps its own")
-    dst = output_path(args.out, "--out", (".csv",) if to_csv else (".mcap",), inputs=inputs)
+    dst = output_path(args.out, "--out", (".csv",) if to_csv else (".mcap",), inputs=inputs, overwrite=args.force)
     if dst.suffix.lower() == src.suffix.lower():
         raise ConfigError(f"{src} and {dst} are both {src.suffix}: convert goes from .csv to .mcap or back")
     log = read_log(src, columns)

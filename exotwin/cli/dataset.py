@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import time
+from pathlib import Path
+from typing import Any
 
 from exotwin.cli.options import (
     PERSON_CHOICES,
     PERSON_HELP,
     add_executor_options,
+    add_force_option,
     executor_from_args,
     finite_float,
     int_list,
@@ -24,7 +29,8 @@ HELP = "simulate and label a population for training"
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(NAME, help=HELP, description=HELP)
-    p.add_argument("--out", required=True, help="dataset folder")
+    p.add_argument("--out", required=True, help="dataset folder (one of the same settings is continued, its recordings kept; one of other settings: only with --force)")  # fmt: skip
+    add_force_option(p)
     p.add_argument("--subjects", type=int_range(1, 100_000), default=8, help="subjects 1..N of the population (default 8)")  # fmt: skip
     p.add_argument("--minutes", type=positive_float, default=1.0, help="minutes per subject and task (default 1)")
     p.add_argument("--tasks", default=None, help="comma-separated task names (default: walking at 3 speeds, incline, stairs, speed changes)")  # fmt: skip
@@ -49,6 +55,14 @@ def run(args: argparse.Namespace) -> int:
     if not 0.0 <= lo <= hi <= 20.0:
         raise ConfigError(f"--gain-range must be LOW,HIGH with 0 <= LOW <= HIGH <= 20, got {args.gain_range!r}")
     person = person_from_args(args)
+    if not args.force:
+        spec: dict[str, Any] = {"subjects": args.subjects, "minutes": args.minutes, "tasks": list(tasks), "seed": args.seed}  # fmt: skip
+        if args.controller is not None or ids is not None:
+            every = tuple(range(1, args.subjects + 1)) if ids is None else ids
+            spec.update(controller=args.controller, gain_range=[lo, hi], subject_ids=list(every))
+        if person != "sagittal":
+            spec["person"] = person
+        _refuse_other_settings(Path(args.out), person, spec)
     t0 = time.perf_counter()
     with executor_from_args(args) as executor:
         index = build_dataset(args.out, args.subjects, args.minutes, tasks, args.seed, args.jobs, progress=None,
@@ -61,3 +75,36 @@ def run(args: argparse.Namespace) -> int:
     if summary:
         print(summary)
     return 0
+
+
+def spec_digest(spec: dict[str, Any]) -> str:
+    """The digest `exotwin.jobs.dataset.build_dataset` gives a dataset's settings (its index's
+    `spec_digest`): the first 12 hex digits of SHA-256 of the sorted JSON."""
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _refuse_other_settings(root: Path, person: str, spec: dict[str, Any]) -> None:
+    """Refuse a folder holding a dataset (its index, or an interrupted run's journal) of the same
+    person but other settings: building there would replace its recordings of the same names.
+    A folder of the same settings is continued; one of another person `build_dataset` refuses."""
+    from exotwin.jobs.dataset import JOURNAL
+
+    texts = [(root / "index.json").read_text(errors="replace")] if (root / "index.json").is_file() else []
+    if (root / JOURNAL).is_file():
+        texts += (root / JOURNAL).read_text(errors="replace").splitlines()
+    held: list[Any] = []
+    for text in texts:
+        try:
+            held.append(json.loads(text))
+        except ValueError:
+            continue
+    digests = {
+        str(h.get("spec_digest"))
+        for h in held
+        if isinstance(h, dict) and str(h.get("person", "sagittal")) == person and "spec_digest" in h
+    }
+    if digests and spec_digest(spec) not in digests:
+        raise ConfigError(
+            f"--out {root} holds a dataset of other settings: choose another --out, or pass --force to "
+            "rebuild it with these (its recordings of the same names are replaced)"
+        )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from exotwin.cli.options import finite_float, input_file, int_range, output_path, positive_float
+from exotwin.cli.options import add_force_option, finite_float, input_file, int_range, output_path, positive_float
 from exotwin.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -19,6 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(NAME, help=HELP, description=HELP)
     p.add_argument("input", help="a .mcap recording or a motor .csv (time_s,q_left_rad,q_right_rad[,qd_left_rad_s,qd_right_rad_s])")  # fmt: skip
     p.add_argument("--out", required=True, help=".mcap (a copy with /exo/torque_label) or .csv (time_s,tau_left_nm,tau_right_nm)")  # fmt: skip
+    add_force_option(p)
     g = p.add_argument_group("estimator (paper Eq. 6)")
     g.add_argument("--window", type=int_range(1, 10_000), default=None, help="window length L, steps (default 25)")
     g.add_argument("--cq", type=finite_float, default=None, help="angle error weight (default 10)")
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from exotwin.io.atomic import atomic_output
 
     src = input_file(args.input, "input", (".mcap", ".csv"))
-    dst = output_path(args.out, "--out", (".mcap", ".csv"), inputs=[src])
+    dst = output_path(args.out, "--out", (".mcap", ".csv"), inputs=[src], overwrite=args.force)
     if args.phase and dst.suffix.lower() != ".mcap":
         raise ConfigError("--phase writes /gait/phase_estimate into a labelled .mcap copy: give --out FILE.mcap")
     if dst.suffix.lower() == ".mcap" and src.suffix.lower() != ".mcap":

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from exotwin.cli.options import output_path
+from exotwin.cli.options import add_force_option, output_path
 
 NAME = "evaluate"
 HELP = "R², RMSE on the model's hold-out subjects"
@@ -16,6 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("model", help="model folder")
     p.add_argument("data", help="dataset folder")
     p.add_argument("--json", default=None, help="also write the metrics as JSON")
+    add_force_option(p)
     p.set_defaults(run=run)
 
 
@@ -23,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     from exotwin.io.atomic import write_text_atomic
     from exotwin.jobs.evaluate import evaluate
 
-    out = output_path(args.json, "--json", (".json",)) if args.json else None
+    out = output_path(args.json, "--json", (".json",), overwrite=args.force) if args.json else None
     result = evaluate(args.model, args.data)
     o = result["overall"]
     print(f"{result['arch']} on hold-out subjects {result['holdout_subjects']}: R² {o['r2']:.3f}, RMSE {o['rmse_nm']:.3f} N·m, "

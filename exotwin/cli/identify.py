@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from exotwin.cli.options import finite_float, input_file, int_range, output_path, positive_float
+from exotwin.cli.options import add_force_option, finite_float, input_file, int_range, output_path, positive_float
 from exotwin.errors import ConfigError
 
 NAME = "identify"
@@ -16,6 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(NAME, help=HELP, description=HELP + " (docs/lab-data.md)")
     p.add_argument("log", help="a .mcap recording (exotwin simulate --task identify, exotwin convert) or a lab .csv")
     p.add_argument("--out", required=True, help="OUT.toml with a [params] table (for exotwin estimate --params)")
+    add_force_option(p)
     p.add_argument("--columns", default=None, help="CSV only: a TOML column map (see exotwin convert)")
     p.add_argument("--torque", default="measured", choices=("measured", "command"), help="which torque drove the device: measured (/exo/joint_states effort, default) or command (/exo/torque_command)")  # fmt: skip
     p.add_argument("--hip", default="both", choices=("both", "left", "right"), help="the hips to fit (default both, pooled)")  # fmt: skip
@@ -44,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--columns maps a CSV's columns; a .mcap recording needs none")
         inputs.append(input_file(args.columns, "--columns", (".toml",)))
         columns = ColumnMap.from_toml(inputs[-1])
-    dst = output_path(args.out, "--out", (".toml",), inputs=inputs)
+    dst = output_path(args.out, "--out", (".toml",), inputs=inputs, overwrite=args.force)
     if args.k1 < 0:
         raise ConfigError(f"--k1 must be >= 0 N·m·s/rad, got {args.k1:g}")
     log = read_log(src, columns)

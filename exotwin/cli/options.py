@@ -1,8 +1,9 @@
 """Option groups and argument types shared by the `exotwin` commands, each defined once.
 
 Argument types reject NaN, infinities and out-of-range integers at parse time, so every command
-sees only finite values; output paths are checked by `output_path` (suffix, writable folder, not
-one of the command's inputs).
+sees only finite values; output paths are checked by `output_path` and `output_folder` (suffix,
+writable folder, not one of the command's inputs, and an existing output only with `--force`,
+which `add_force_option` registers in the same words for every command).
 """
 
 from __future__ import annotations
@@ -22,14 +23,19 @@ if TYPE_CHECKING:
     from exotwin.sim import TwinConfig
 
 __all__ = [
+    "FORCE_HELP",
     "add_executor_options",
+    "add_force_option",
     "add_safety_options",
     "add_sim_options",
     "executor_from_args",
+    "exists_message",
     "finite_float",
+    "holds_output",
     "input_file",
     "int_list",
     "int_range",
+    "output_folder",
     "output_path",
     "positive_float",
     "ray_address",
@@ -112,12 +118,47 @@ def input_file(path: str | os.PathLike[str], what: str, suffixes: Iterable[str] 
     return p
 
 
+FORCE_HELP = "replace an existing output"
+
+
+def add_force_option(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """`--force`: let the command replace an existing output (without it an existing output is
+    refused before any work starts, exit 2)."""
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
+
+
+def exists_message(what: str, p: Path) -> str:
+    """The one-line refusal of an existing output."""
+    return f"{what} {p} exists: choose another name, or pass --force to replace it"
+
+
+def holds_output(path: str | os.PathLike[str]) -> bool:
+    """Whether something is at `path` that writing there would replace: a file, a link (even a
+    dangling one) or a folder that is not empty."""
+    p = Path(path)
+    if p.is_symlink():
+        return True
+    if p.is_dir():
+        return any(p.iterdir())
+    return p.exists()
+
+
+def _writable_parent(p: Path, what: str) -> Path:
+    parent = p.resolve().parent
+    existing = parent
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir() or not os.access(existing, os.W_OK):
+        raise ConfigError(f"cannot write under {existing} (not a writable folder): choose another {what}")
+    return parent
+
+
 def output_path(
     path: str | os.PathLike[str],
     what: str,
     suffixes: Iterable[str] = (),
     inputs: Iterable[str | os.PathLike[str]] = (),
-    overwrite: bool = True,
+    overwrite: bool = False,
 ) -> Path:
     """Check an output file before any work starts; create its folder.
 
@@ -126,8 +167,9 @@ def output_path(
         what: the option's name for messages (e.g. '--out').
         suffixes: allowed suffixes (e.g. ('.mcap',)); empty: any.
         inputs: the command's input files; the output may not be one of them (by identity:
-            the same file through a symlink or a hard link counts).
-        overwrite: whether an existing file may be replaced (when the command completes).
+            the same file through a symlink or a hard link counts), not even with `overwrite`.
+        overwrite: whether an existing file (or link) may be replaced when the command
+            completes: the command's `--force` (default False: refused).
 
     Raises:
         ConfigError: wrong suffix, an input named as the output, an existing file without
@@ -142,15 +184,45 @@ def output_path(
     for i in inputs:
         if _same_file(p, Path(i)) or p.resolve() == Path(i).resolve():
             raise ConfigError(f"{what} {p} is also an input: write to another file (the input would be destroyed)")
-    if p.exists() and not overwrite:
-        raise ConfigError(f"{what} {p} exists: choose another name, or pass --force to replace it")
-    parent = p.resolve().parent
-    existing = parent
-    while not existing.exists():
-        existing = existing.parent
-    if not existing.is_dir() or not os.access(existing, os.W_OK):
-        raise ConfigError(f"cannot write under {existing} (not a writable folder): choose another {what}")
-    parent.mkdir(parents=True, exist_ok=True)
+    if (p.exists() or p.is_symlink()) and not overwrite:
+        raise ConfigError(exists_message(what, p))
+    _writable_parent(p, what).mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def output_folder(
+    path: str | os.PathLike[str],
+    what: str,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+    overwrite: bool = False,
+) -> Path:
+    """Check an output folder before any work starts (its parent is created; the folder itself
+    is left to the command, e.g. `exotwin.io.atomic.atomic_folder`).
+
+    Args:
+        path: the output folder.
+        what: the option's name for messages (e.g. '--out').
+        inputs: the command's input files and folders; the output may not be one of them nor
+            hold one, not even with `overwrite`.
+        overwrite: whether a folder that is not empty may be replaced when the command
+            completes: the command's `--force` (default False: refused). An empty folder
+            holds nothing to destroy and is always accepted.
+
+    Raises:
+        ConfigError: a file at the path, an input at or under it, an existing folder that is
+            not empty without permission to replace it, or a parent that cannot be written.
+    """
+    p = Path(path)
+    if (p.exists() or p.is_symlink()) and not p.is_dir():
+        raise ConfigError(f"{what} {p} is a file: give a folder name")
+    here = p.resolve()
+    for i in inputs:
+        there = Path(i).resolve()
+        if there == here or here in there.parents:
+            raise ConfigError(f"{what} {p} holds the input {i}: write to another folder (the input would be destroyed)")
+    if holds_output(p) and not overwrite:
+        raise ConfigError(exists_message(what, p))
+    _writable_parent(p, what).mkdir(parents=True, exist_ok=True)
     return p
 
 

@@ -11,11 +11,14 @@ from exotwin.cli.options import (
     PERSON_CHOICES,
     PERSON_HELP,
     add_executor_options,
+    add_force_option,
     add_safety_options,
     executor_from_args,
+    holds_output,
     person_from_args,
     safety_from_args,
 )
+from exotwin.errors import ConfigError
 
 NAME = "regress"
 HELP = "has the assistance changed? the controller on standard gait cycles vs a baseline"
@@ -25,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(NAME, help=HELP, description=HELP)
     p.add_argument("model", help="MODEL folder, streaming .onnx or zero")
     p.add_argument("--baseline", default=None, help="folder of regress_baseline.json (default: the model folder, or the .onnx file's)")  # fmt: skip
-    p.add_argument("--update", action="store_true", help="accept the current behaviour as the baseline")
+    p.add_argument("--update", action="store_true", help="accept the current behaviour as the baseline (replacing an existing baseline: only with --force)")  # fmt: skip
+    add_force_option(p)
     p.add_argument("--open-loop-only", action="store_true", help="skip the closed-loop runs in the twin")
     p.add_argument("--suite", default=None, help="a folder of your own recordings to replay instead of the standard gait cycles (open loop)")  # fmt: skip
     p.add_argument("--person", choices=PERSON_CHOICES, default=None, help=f"whose gait cycles: {PERSON_HELP.removeprefix('the person: ')}")  # fmt: skip
@@ -40,6 +44,11 @@ def run(args: argparse.Namespace) -> int:
     model = Path(args.model)
     folder = Path(args.baseline) if args.baseline else (model if model.is_dir() else model.parent)
     person = person_from_args(args)
+    if args.update and not args.force and holds_output(regress.baseline_path(folder)):
+        raise ConfigError(
+            f"a baseline {regress.baseline_path(folder)} exists: pass --force to replace it, "
+            "or --baseline DIR to record another"
+        )
     if not args.update and not args.suite:
         regress.check_baseline_person(folder, person)
     t0 = time.perf_counter()

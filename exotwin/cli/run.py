@@ -13,6 +13,7 @@ import time
 from typing import TYPE_CHECKING
 
 from exotwin.cli.options import (
+    add_force_option,
     add_safety_options,
     add_sim_options,
     input_file,
@@ -35,8 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(NAME, help=HELP, description=HELP)
     p.add_argument("--backend", default="sim", help="sim | replay:FILE.mcap | tcp:HOST:PORT | can:CHANNEL (default sim)")  # fmt: skip
     p.add_argument("--model", required=True, help="zero | MODEL folder (exotwin train) | streaming .onnx")
-    p.add_argument("--record", default=None, help="record every tick to OUT.mcap")
-    p.add_argument("--force", action="store_true", help="let a hardware run's --record replace an existing file")
+    p.add_argument("--record", default=None, help="record every tick to OUT.mcap (an existing file: only with --force)")
+    add_force_option(p)
     add_sim_options(p, duration_s=20.0)
     add_safety_options(p)
     c = p.add_argument_group("CAN bus")
@@ -104,7 +105,6 @@ def run(args: argparse.Namespace) -> int:
     from exotwin.jobs.run import run_controller
 
     kind, _, rest = args.backend.partition(":")
-    hardware = kind in ("tcp", "can")
     if kind != "sim" and (args.muscles or args.person is not None):
         flag = "--muscles" if args.muscles else "--person"
         raise ConfigError(f"{flag} needs the twin's person: use --backend sim, not {kind}")
@@ -113,8 +113,8 @@ def run(args: argparse.Namespace) -> int:
         input_file(rest, "--backend replay:", (".mcap",))
     if args.model != "zero":
         inputs.append(args.model)
-    record = output_path(args.record, "--record", (".mcap",), inputs=inputs, overwrite=args.force or not hardware) if args.record else None  # fmt: skip
-    rerun_save = output_path(args.rerun_save, "--rerun-save", (".rrd",), inputs=inputs) if args.rerun_save else None
+    record = output_path(args.record, "--record", (".mcap",), inputs=inputs, overwrite=args.force) if args.record else None  # fmt: skip
+    rerun_save = output_path(args.rerun_save, "--rerun-save", (".rrd",), inputs=inputs, overwrite=args.force) if args.rerun_save else None  # fmt: skip
     policy = load_policy(args.model)
     if kind != "sim" and args.exo is not None:
         raise ConfigError(f"--exo describes the twin's exoskeleton: it needs --backend sim, not {kind}")

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from exotwin.cli.options import (
+    add_force_option,
     add_safety_options,
     add_sim_options,
     input_file,
@@ -27,7 +28,8 @@ IDENTIFY_HELP = (
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(NAME, help=HELP, description=f"{HELP}. {IDENTIFY_HELP}.")
-    p.add_argument("--out", required=True, help="output recording, FILE.mcap")
+    p.add_argument("--out", required=True, help="output recording, FILE.mcap (an existing file: only with --force)")
+    add_force_option(p)
     add_sim_options(p, duration_s=10.0)
     p.add_argument("--no-exo", action="store_true", help="the person alone (paper's 'No exo')")
     p.add_argument("--controller", default="zero", help="zero (motors transparent, default) | MODEL folder | streaming .onnx")  # fmt: skip
@@ -42,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from exotwin.jobs.simulate import simulate
 
     inputs = [args.controller] if args.controller != "zero" else []
-    out = output_path(args.out, "--out", (".mcap",), inputs=inputs)
+    out = output_path(args.out, "--out", (".mcap",), inputs=inputs, overwrite=args.force)
     if args.task == "identify":
         return _identify_log(args, out)
     config = twin_config_from_args(args, exo=not args.no_exo)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from exotwin.cli.options import int_list, int_range, positive_float
+from exotwin.cli.options import add_force_option, int_list, int_range, output_folder, positive_float
 
 NAME = "train"
 HELP = "train a torque predictor on a labelled dataset"
@@ -13,7 +13,8 @@ HELP = "train a torque predictor on a labelled dataset"
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(NAME, help=HELP, description=HELP)
     p.add_argument("data", help="dataset folder (labelled .mcap recordings)")
-    p.add_argument("--out", required=True, help="model folder")
+    p.add_argument("--out", required=True, help="model folder (written beside it, swapped in when complete; an existing one: only with --force)")  # fmt: skip
+    add_force_option(p)
     p.add_argument("--arch", default="tcn", choices=("tcn", "lstm", "transformer"), help="tcn | lstm | transformer")
     p.add_argument("--holdout-subjects", default=None, help="comma-separated subject indices (default: the last fifth)")  # fmt: skip
     p.add_argument("--epochs", type=int_range(1, 1_000_000), default=100)
@@ -33,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from exotwin.learn.train import TrainConfig, train
 
+    output_folder(args.out, "--out", inputs=[args.data], overwrite=args.force)
     holdout = int_list(args.holdout_subjects, "--holdout-subjects") if args.holdout_subjects else None
     cfg = TrainConfig(arch=args.arch, epochs=args.epochs, max_minutes=args.max_minutes, lr=args.lr, seed=args.seed,
                       holdout_subjects=holdout, init_from=args.init, device=args.device, precision=args.precision,

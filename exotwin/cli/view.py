@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from exotwin.cli.options import input_file, output_path
+from exotwin.cli.options import add_force_option, input_file, output_path
 
 NAME = "view"
 HELP = "Rerun view of recordings: torque vs gait phase, signals, IMUs"
@@ -16,6 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(NAME, help=HELP, description=HELP)
     p.add_argument("files", nargs="+", help="one or more .mcap recordings (one series each)")
     p.add_argument("--save", default=None, help="write OUT.rrd (default: next to the first file)")
+    add_force_option(p)
     p.add_argument("--serve", action="store_true", help="serve Rerun's web viewer on loopback")
     p.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
     p.add_argument("--3d", dest="person3d", action="store_true",
@@ -34,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     if save is None and not args.serve and not args.spawn:
         save = str(files[0].with_suffix(".rrd"))
     if save is not None:
-        save = str(output_path(save, "--save", (".rrd",), inputs=files))
+        save = str(output_path(save, "--save", (".rrd",), inputs=files, overwrite=args.force))
     build_view([str(f) for f in files], save=save, spawn=args.spawn, serve=args.serve, person3d=args.person3d,
                fps=args.fps)  # fmt: skip
     if save:

@@ -112,6 +112,11 @@ def _figure(rows: list[DemoRow], out: Path) -> Path | None:
 def run_demo(out: Path, quick: bool = False) -> list[DemoRow]:
     """Run the demo into folder `out`; returns the summary rows.
 
+    This Python API writes into `out` whatever it holds, replacing the demo's files of the same
+    names (each written beside its target and renamed over it when complete; the dataset of the
+    same settings is continued); `exotwin demo` refuses a folder that holds files unless
+    `--force`, and without `--out` picks a free out/demo-N.
+
     Args:
         out: output folder (created).
         quick: shorter runs, one population subject, a tiny dataset and model (the tests' version).

@@ -40,7 +40,16 @@ from exotwin.sim.config import DEFAULT_PERSON, PERSONS
 if TYPE_CHECKING:
     from exotwin.jobs.executor import Executor
 
-__all__ = ["CASES", "Profile", "Tolerances", "check_baseline_person", "compare", "profile_policy", "suite_paths"]
+__all__ = [
+    "CASES",
+    "Profile",
+    "Tolerances",
+    "baseline_path",
+    "check_baseline_person",
+    "compare",
+    "profile_policy",
+    "suite_paths",
+]
 
 CASES: dict[str, tuple[str, str]] = {
     "level-0.6": ("level", "0:0.6"),
@@ -273,11 +282,17 @@ def compare(new: Profile, base: Profile, tol: Tolerances | None = None) -> list[
     return problems
 
 
+def baseline_path(folder: Path) -> Path:
+    """The baseline file in `folder`: folder/regress_baseline.json."""
+    return Path(folder) / "regress_baseline.json"
+
+
 def save_baseline(profiles: list[Profile], folder: Path, model: str, person: str | None = DEFAULT_PERSON) -> Path:
     """Write `profiles` as folder/regress_baseline.json, with the person whose standard gait
-    cycles they were measured on (None: a lab's own recordings, no person)."""
+    cycles they were measured on (None: a lab's own recordings, no person). An existing baseline
+    is replaced (`exotwin regress --update` refuses one without `--force` before any work)."""
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / "regress_baseline.json"
+    path = baseline_path(folder)
     head: dict[str, Any] = {"exotwin_version": __version__, "model": str(model)}
     if person is not None:
         head["person"] = person
@@ -302,7 +317,7 @@ def check_baseline_person(folder: Path, person: str) -> None:
     if held != person:
         raise ConfigError(
             f"the baseline in {folder} was measured on the {held} person's gait cycles, not the {person} person's: "
-            f"run with --person {held}, or record a new one with --update"
+            f"run with --person {held}, or record a new one with --update --force"
         )
 
 
