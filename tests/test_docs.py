@@ -57,6 +57,7 @@ def test_user_guide_runs_end_to_end(tmp_path: Path) -> None:
               "runs/assist.mcap", "runs/view.rrd", "models/tcn/regress_baseline.json"):  # fmt: skip
         assert (tmp_path / f).is_file(), f
     assert "6/6 unchanged" in proc.stdout and "ticks at 100 Hz" in proc.stdout
+    assert proc.stdout.count("wrote runs/quick.mcap") == 2  # the second with --force, over the first
     # your own device: identified, labelled, phase estimated, regressed on the lab's recordings
     for f in (
         "lab/exo.toml",
