@@ -14,6 +14,7 @@ import pytest
 import torch
 
 from exotwin.cli import main
+from exotwin.errors import ConfigError
 from exotwin.jobs.simulate import simulate
 from exotwin.learn.model_folder import model_config, write_model_files
 from exotwin.learn.models import build_model
@@ -157,11 +158,18 @@ def test_dataset_continues_its_own_settings_and_refuses_others(
     assert json.loads((ds / "index.json").read_text())["spec"]["seed"] == 2
 
 
-def test_the_cli_digest_is_the_datasets(inputs: dict[str, Path]) -> None:
-    from exotwin.cli.dataset import spec_digest
+def test_build_dataset_refuses_other_settings_without_force(inputs: dict[str, Path]) -> None:
+    """The job itself (not only the CLI) keeps a folder of other settings unless forced."""
+    from exotwin.jobs.dataset import build_dataset
 
-    index = json.loads((inputs["ds"] / "index.json").read_text())
-    assert spec_digest(index["spec"]) == index["spec_digest"]
+    ds = inputs["ds"]
+    index = json.loads((ds / "index.json").read_text())
+    spec = index["spec"]
+    files = {p: p.read_bytes() for p in sorted(ds.rglob("*")) if p.is_file()}
+    with pytest.raises(ConfigError, match="other settings"):
+        build_dataset(ds, spec["subjects"], spec["minutes"], tuple(spec["tasks"]), spec["seed"] + 1,
+                      progress=False, person=index.get("person", "sagittal"))  # fmt: skip
+    assert {p: p.read_bytes() for p in sorted(ds.rglob("*")) if p.is_file()} == files
 
 
 def test_demo_picks_a_free_folder_or_needs_force(

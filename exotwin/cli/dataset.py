@@ -3,11 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import time
-from pathlib import Path
-from typing import Any
 
 from exotwin.cli.options import (
     PERSON_CHOICES,
@@ -55,19 +51,11 @@ def run(args: argparse.Namespace) -> int:
     if not 0.0 <= lo <= hi <= 20.0:
         raise ConfigError(f"--gain-range must be LOW,HIGH with 0 <= LOW <= HIGH <= 20, got {args.gain_range!r}")
     person = person_from_args(args)
-    if not args.force:
-        spec: dict[str, Any] = {"subjects": args.subjects, "minutes": args.minutes, "tasks": list(tasks), "seed": args.seed}  # fmt: skip
-        if args.controller is not None or ids is not None:
-            every = tuple(range(1, args.subjects + 1)) if ids is None else ids
-            spec.update(controller=args.controller, gain_range=[lo, hi], subject_ids=list(every))
-        if person != "sagittal":
-            spec["person"] = person
-        _refuse_other_settings(Path(args.out), person, spec)
     t0 = time.perf_counter()
     with executor_from_args(args) as executor:
         index = build_dataset(args.out, args.subjects, args.minutes, tasks, args.seed, args.jobs, progress=None,
                               controller=args.controller, gain_range=(lo, hi), subject_ids=ids,
-                              executor=executor, person=person)  # fmt: skip
+                              executor=executor, person=person, force=args.force)  # fmt: skip
         summary = executor.summary()
     n = len(index["recordings"])
     hours = sum(e["duration_s"] for e in index["recordings"]) / 3600
@@ -75,36 +63,3 @@ def run(args: argparse.Namespace) -> int:
     if summary:
         print(summary)
     return 0
-
-
-def spec_digest(spec: dict[str, Any]) -> str:
-    """The digest `exotwin.jobs.dataset.build_dataset` gives a dataset's settings (its index's
-    `spec_digest`): the first 12 hex digits of SHA-256 of the sorted JSON."""
-    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:12]
-
-
-def _refuse_other_settings(root: Path, person: str, spec: dict[str, Any]) -> None:
-    """Refuse a folder holding a dataset (its index, or an interrupted run's journal) of the same
-    person but other settings: building there would replace its recordings of the same names.
-    A folder of the same settings is continued; one of another person `build_dataset` refuses."""
-    from exotwin.jobs.dataset import JOURNAL
-
-    texts = [(root / "index.json").read_text(errors="replace")] if (root / "index.json").is_file() else []
-    if (root / JOURNAL).is_file():
-        texts += (root / JOURNAL).read_text(errors="replace").splitlines()
-    held: list[Any] = []
-    for text in texts:
-        try:
-            held.append(json.loads(text))
-        except ValueError:
-            continue
-    digests = {
-        str(h.get("spec_digest"))
-        for h in held
-        if isinstance(h, dict) and str(h.get("person", "sagittal")) == person and "spec_digest" in h
-    }
-    if digests and spec_digest(spec) not in digests:
-        raise ConfigError(
-            f"--out {root} holds a dataset of other settings: choose another --out, or pass --force to "
-            "rebuild it with these (its recordings of the same names are replaced)"
-        )

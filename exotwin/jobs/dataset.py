@@ -153,6 +153,23 @@ def _folder_person(index_path: Path, journal_path: Path) -> str | None:
     return None
 
 
+def _folder_digests(index_path: Path, journal_path: Path, person: str) -> set[str]:
+    """The settings digests of the datasets of `person` already in a folder (its index and an
+    interrupted run's journal; unreadable lines are skipped)."""
+    texts = [index_path.read_text(errors="replace")] if index_path.is_file() else []
+    if journal_path.is_file():
+        texts += journal_path.read_text(errors="replace").splitlines()
+    out = set()
+    for text in texts:
+        try:
+            held = json.loads(text)
+        except ValueError:
+            continue
+        if isinstance(held, dict) and "spec_digest" in held and str(held.get("person", "sagittal")) == person:
+            out.add(str(held["spec_digest"]))
+    return out
+
+
 def _read_journal(path: Path, digest: str) -> list[dict[str, Any]]:
     """Entries of recordings an interrupted run finished (a torn last line is ignored)."""
     out = []
@@ -180,6 +197,7 @@ def build_dataset(
     subject_ids: tuple[int, ...] | None = None,
     executor: Executor | None = None,
     person: str = DEFAULT_PERSON,
+    force: bool = False,
 ) -> dict[str, Any]:
     """Simulate, label and write a population; returns the index (also `out/index.json`).
 
@@ -202,10 +220,13 @@ def build_dataset(
         person: who walks in the exoskeleton, one of `exotwin.sim.config.PERSONS` ('myoleg',
             the default: the 3D musculoskeletal person; or 'sagittal': the planar person,
             about 5x faster); recorded in the index and in every recording's metadata.
+        force: rebuild a folder that holds a dataset of this person with other settings (its
+            recordings of the same names are replaced); without it such a folder is refused. A
+            folder of the same settings is always continued, its recordings kept.
 
     Raises:
         ConfigError: an unknown task or person, bad sizes, or `out` holds a dataset of
-            another person.
+            another person, or of other settings without `force`.
     """
     unknown = [t for t in tasks if t not in DATASET_TASKS]
     if unknown:
@@ -232,6 +253,12 @@ def build_dataset(
     digest = hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:12]
     index_path = root / "index.json"
     journal_path = root / JOURNAL
+    held_digests = _folder_digests(index_path, journal_path, person)
+    if held_digests and digest not in held_digests and not force:
+        raise ConfigError(
+            f"{root} holds a dataset of other settings: choose another --out, or pass --force (force=True) to "
+            "rebuild it with these (its recordings of the same names are replaced)"
+        )
     recordings = root / "recordings"
     done: dict[str, dict[str, Any]] = {}
     if index_path.exists():
