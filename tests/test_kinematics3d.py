@@ -285,3 +285,28 @@ def test_walking_sagittal_means_are_the_published_walkers(myoleg_twins) -> None:
         }  # fmt: skip
         expected = (mean["hip_flexion"] - mean["pelvis_tilt"], mean["knee_angle"], mean["ankle_angle"])
         np.testing.assert_allclose(cycle, expected, atol=0.3, err_msg=f"{speed} m/s: thigh, knee, ankle")
+
+
+@pytest.mark.parametrize("task", ["walk", "run"])
+def test_incline_adds_the_planners_hip_flexion_and_half_the_slope_at_the_ankle(task) -> None:
+    """On a 5 degree incline the hip flexes by slope x (1 + cos 2 pi psi) / 2 more than on the
+    level (psi: the leg's template phase) and the ankle dorsiflexes by half the slope, every
+    other joint as on the level (the same plan's phases and speeds)."""
+    from exotwin.gait.kinematics3d import _template_phase
+    from exotwin.gait.planner import MIN_WALK_SPEED_M_S
+
+    speed = 1.0 if task == "walk" else 2.5
+    planner = GaitPlanner(SUBJECT, task=task, schedule=SpeedSchedule.constant(speed), duration_s=12.0, seed=3)
+    plan = planner.evaluate(np.arange(2.0, 12.0, DT))
+    slope = Terrain("incline", incline_rad=np.deg2rad(5.0))
+    level, up = plan_motion_3d(plan, SUBJECT, task=task), plan_motion_3d(plan, SUBJECT, task=task, terrain=slope)
+    for col, side in ((0, "l"), (1, "r")):
+        psi = _template_phase(
+            plan.phase[:, col], np.maximum(plan.speed_m_s, MIN_WALK_SPEED_M_S), "run" if task == "run" else "walk"
+        )
+        hip = slope.incline_rad * 0.5 * (1.0 + np.cos(2 * np.pi * psi))
+        np.testing.assert_allclose(up.angle(f"hip_flexion_{side}") - level.angle(f"hip_flexion_{side}"), hip, atol=1e-9)
+        np.testing.assert_allclose(
+            up.angle(f"ankle_angle_{side}") - level.angle(f"ankle_angle_{side}"), 0.5 * slope.incline_rad, atol=1e-9
+        )
+        np.testing.assert_array_equal(up.angle(f"knee_angle_{side}"), level.angle(f"knee_angle_{side}"))

@@ -411,12 +411,10 @@ def plan_motion_3d(
                 else:
                     wave = scale(joint) * (_cycle(_harmonics(table, joint), psi[:, col]) - mean)
                 value = mean + amp * wave
-                if (
-                    joint == "hip_flexion" and not published
-                ):  # the trial's thigh in the world: less its pelvis tilt's mean
-                    value = value - np.deg2rad(table["pelvis_tilt"][0][0])
-                    if terrain.kind == "incline":  # as the planner does
-                        value = value + terrain.incline_rad * 0.5 * (1.0 + np.cos(2 * np.pi * psi[:, col]))
+                if joint == "hip_flexion" and not published:  # the trial's thigh in the world
+                    value = value - np.deg2rad(table["pelvis_tilt"][0][0])  # less its pelvis tilt's mean
+                if joint == "hip_flexion" and terrain.kind == "incline":  # as the planner does
+                    value = value + terrain.incline_rad * 0.5 * (1.0 + np.cos(2 * np.pi * psi[:, col]))
                 if joint == "ankle_angle" and terrain.kind == "incline":
                     value = value + 0.5 * terrain.incline_rad
                 if sagittal:
