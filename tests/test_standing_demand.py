@@ -28,7 +28,7 @@ def test_standing_needs_the_calves_and_little_else():
         # plantarflexion: the calves hold the mass, Rajagopal's passive soleus most of it (docs/physiology.md)
         assert -15.0 < signed[f"ankle_angle_{side}"] < -0.5
         assert demand[f"knee_angle_{side}"] < 8.0  # the vasti against the passive knee flexors only
-    assert mt.gross_w_kg[20:].mean() < 2.6
+    assert mt.gross_w_kg[20:].mean() < 2.0  # 1.83 W/kg here, with Rajagopal's passive forces
     m, d = twin.model, mujoco.MjData(twin.model)
     q, qd = twin._block_targets
     twin.drive.set_state(d, q[-1], qd[-1])

@@ -307,7 +307,7 @@ def check_baseline_person(folder: Path, person: str) -> None:
     Raises:
         ConfigError: it was measured on another person's (naming the flag that matches it).
     """
-    path = folder / "regress_baseline.json"
+    path = baseline_path(folder)
     if not path.is_file():
         return
     try:
@@ -322,7 +322,7 @@ def check_baseline_person(folder: Path, person: str) -> None:
 
 
 def load_baseline(folder: Path) -> dict[str, Profile]:
-    path = folder / "regress_baseline.json"
+    path = baseline_path(folder)
     if not path.is_file():
         raise ConfigError(f"no baseline in {folder}: run `exotwin regress MODEL --update` once to record one")
     data = json.loads(path.read_text())
